@@ -1,0 +1,438 @@
+"""Typed configuration: one dataclass per part, named presets, validation.
+
+Every module receives its own dataclass (``EnvConfig`` for environments,
+``RewardConfig`` for the reward model, ...), never the whole tree.  The whole
+tree, ``TrainConfig``, is what a run saves as ``config.json`` and loads back.
+
+Presets:
+
+* ``paper``: the hyperparameter table of the paper (appendix "Full
+  Hyperparameter List"), field for field.  ``tests/test_config.py`` lists
+  that table and checks this preset against it.
+* ``quickstart``: a small CPU-friendly variant that still learns in minutes.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Optional
+
+METHODS = ("pl", "bt-kwise", "bt-pairwise", "rl-vlm-f", "oracle")
+TEACHER_KINDS = ("sim", "openai")
+SAMPLINGS = ("uniform", "state-diverse", "disagreement", "entropy")
+ROBOT_VISIBILITY = ("transparent", "ghost", "visible")
+REWARD_INPUTS = ("image", "state")
+NORMALIZATIONS = ("zscore", "minmax", "none")
+DEVICES = ("auto", "cpu", "cuda")
+ROTATIONS = (0, 90, 180, 270)
+IMAGE_DETAILS = ("original", "high", "low", "auto")
+REASONING_EFFORTS = ("none", "minimal", "low", "medium", "high")
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid.  The message names the field, the value and the valid choices."""
+
+    def __init__(self, field_name: str, value: Any, expected: str):
+        self.field_name = field_name
+        self.value = value
+        self.expected = expected
+        super().__init__(f"invalid value for {field_name}: {value!r} (expected {expected})")
+
+
+@dataclass
+class EnvConfig:
+    """Environment and rendering."""
+
+    task: str = "drawer-open"
+    """Meta-World task, short (``drawer-open``) or full (``drawer-open-v3``) name, or ``cartpole``."""
+    image_size: int = 300
+    """Side of the square frames rendered for the teacher (pixels)."""
+    camera: str = "task"
+    """``task``: rankrl's object-focused free camera; or a Meta-World XML camera (``corner``, ``topview``, ...)."""
+    rotation: int = 180
+    """Degrees applied to frames of Meta-World's XML cameras, whose up-vector points down (paper: 180).
+    Free cameras render upright and are not rotated."""
+    robot: str = "transparent"
+    """Robot arm and gripper: ``transparent``, ``ghost`` (partly visible) or ``visible``."""
+    max_episode_steps: int = 500
+    fast_render: bool = True
+    """No shadows, reflections, skybox or multisampling (about 8x faster on CPU)."""
+
+
+@dataclass
+class RewardConfig:
+    """Reward model and its training."""
+
+    input: str = "image"
+    """``image`` (the paper's CNN on frames) or ``state`` (an MLP on the state vector)."""
+    image_size: int = 300
+    """Side of the square frames the CNN sees (paper: 300)."""
+    ensemble_size: int = 3
+    lr: float = 3e-4
+    batch_size: int = 40
+    epochs: int = 25
+    patience: int = 5
+    val_fraction: float = 0.2
+    reward_clip: float = 5.0
+    """Learned rewards are clipped to [-reward_clip, reward_clip] after normalisation."""
+    inference_batch_size: int = 512
+    normalization: str = "zscore"
+    """How learned rewards are normalised before SAC: ``zscore``, ``minmax`` or ``none``."""
+    mlp_hidden: tuple[int, ...] = (256, 256, 256)
+    """Hidden layers of the state-based MLP reward."""
+    device: str = "auto"
+
+
+@dataclass
+class TeacherConfig:
+    """Who ranks the frames: the simulated teacher or a VLM over an OpenAI-compatible API."""
+
+    kind: str = "sim"
+    """``sim`` (ground-truth progress, no network) or ``openai`` (any OpenAI-compatible endpoint)."""
+    # --- simulated teacher noise models (composable) ---
+    beta: Optional[float] = None
+    """Stochastic teacher: sample rankings from Plackett-Luce with inverse temperature beta over progress. None: rational."""
+    mistake_prob: float = 0.0
+    """With this probability return a corrupted ranking."""
+    skip_threshold: Optional[float] = None
+    """Abstain when no frame's progress exceeds this value."""
+    equal_threshold: Optional[float] = None
+    """Progress differences under this value count as equal (tie for pairs, abstain for lists)."""
+    # --- VLM teacher ---
+    model: str = "gpt-5.6-luna"
+    base_url: Optional[str] = None
+    api_key_env: str = "OPENAI_API_KEY"
+    """Name of the environment variable that holds the API key (the key itself is never stored)."""
+    image_detail: str = "original"
+    reasoning_effort: Optional[str] = None
+    """Sent only when set (the paper uses ``none``: no reasoning parameter is sent)."""
+    temperature: Optional[float] = None
+    max_output_tokens: Optional[int] = None
+    timeout_s: float = 180.0
+    workers: int = 5
+    requests_per_minute: float = 80.0
+    max_retries: int = 5
+    structured_output: bool = True
+    jpeg_quality: int = 95
+    prompts_file: Optional[str] = None
+    """YAML or JSON file overriding the goal prompt, task descriptions and RL-VLM-F prompts."""
+    task_description: Optional[str] = None
+    max_requests: Optional[int] = None
+    """Spend cap: stop querying after this many requests."""
+    max_cost: Optional[float] = None
+    """Spend cap: stop querying after this estimated cost (USD)."""
+    prices_file: Optional[str] = None
+    """JSON price table {model: {"input": usd_per_M, "output": usd_per_M}} overriding the built-in one."""
+    cache: bool = True
+    """Persistent response cache: a resumed or repeated run never pays twice for one query."""
+    cache_dir: Optional[str] = None
+    """Where the cache lives; default: inside the run directory."""
+
+
+@dataclass
+class SACConfig:
+    """Soft Actor-Critic."""
+
+    hidden: tuple[int, ...] = (256, 256, 256)
+    batch_size: int = 512
+    updates_per_step: float = 1.0
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    alpha_lr: float = 1e-4
+    init_alpha: float = 0.1
+    target_entropy: Optional[float] = None
+    """None: -|A|."""
+    huber: bool = True
+    target_q_clip: float = 200.0
+    grad_clip: float = 10.0
+    max_critic_loss: float = 1000.0
+    """Updates whose critic loss exceeds this are skipped."""
+    target_update_every: int = 2
+    tau: float = 0.005
+    gamma: float = 0.99
+    device: str = "auto"
+    log_every: int = 100
+    compile: bool = False
+    """torch.compile the update (helps on CUDA; see benchmarks/sac.py)."""
+
+
+@dataclass
+class LoopConfig:
+    """Algorithms 1-4: warm-up, feedback iterations, relabel, SAC."""
+
+    method: str = "pl"
+    k: int = 4
+    """Frames per ranking query (PL, BT-Kwise). Pairwise methods use 2."""
+    m: int = 4
+    """Queries per feedback iteration."""
+    total_steps: int = 100_000
+    steps_per_iteration: int = 500
+    warmup_iterations: int = 18
+    buffer_capacity: int = 100_000
+    jpeg_quality: int = 95
+    sampling: str = "uniform"
+    candidate_pool: int = 1024
+    entropy_k: int = 5
+    critic_reset: bool = True
+    random_steps: int = 0
+    """Uniform random actions for the first steps (0 in the paper: warm-up uses SAC's own policy)."""
+    seed: int = 0
+
+
+@dataclass
+class EvalConfig:
+    every_iterations: int = 20
+    episodes: int = 20
+
+
+@dataclass
+class LogConfig:
+    out: Optional[str] = None
+    """Run directory; default runs/<task>-<method>-k<K>-m<M>-s<seed>."""
+    checkpoint_every: int = 20
+    video_every: int = 20
+    video_stride: int = 5
+    tensorboard: bool = True
+    wandb: bool = False
+    wandb_project: str = "rankrl"
+    progress_bar: bool = True
+
+
+@dataclass
+class TrainConfig:
+    """Everything a training run needs; saved as ``config.json`` in the run directory."""
+
+    preset: str = "paper"
+    env: EnvConfig = field(default_factory=EnvConfig)
+    teacher: TeacherConfig = field(default_factory=TeacherConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    sac: SACConfig = field(default_factory=SACConfig)
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    log: LogConfig = field(default_factory=LogConfig)
+
+    @property
+    def iterations(self) -> int:
+        return self.loop.total_steps // self.loop.steps_per_iteration
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2, sort_keys=False) + "\n")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
+        return _from_dict(cls, data, "")
+
+    @classmethod
+    def load(cls, path: str | Path) -> "TrainConfig":
+        return cls.from_dict(json.loads(Path(path).read_text()))
+
+
+def _from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in fields:
+            raise ConfigError(f"{prefix}{key}", value, f"one of the fields {sorted(fields)}")
+        sub = _SECTIONS.get(key) if cls is TrainConfig else None
+        if sub is not None:
+            kwargs[key] = _from_dict(sub, value, f"{key}.")
+        elif isinstance(value, list):
+            kwargs[key] = tuple(value)
+        else:
+            kwargs[key] = value
+    return cls(**kwargs)
+
+
+_SECTIONS: dict[str, type] = {
+    "env": EnvConfig,
+    "teacher": TeacherConfig,
+    "reward": RewardConfig,
+    "sac": SACConfig,
+    "loop": LoopConfig,
+    "eval": EvalConfig,
+    "log": LogConfig,
+}
+
+
+# --------------------------------------------------------------------------- presets
+
+
+def paper_preset() -> TrainConfig:
+    """The paper's hyperparameter table (see the module docstring)."""
+    return TrainConfig(preset="paper")
+
+
+def quickstart_preset() -> TrainConfig:
+    """Small and CPU-friendly: state-based SAC on a learned image reward at 64x64, a few thousand steps."""
+    return TrainConfig(
+        preset="quickstart",
+        env=EnvConfig(task="drawer-open", image_size=96),
+        teacher=TeacherConfig(kind="sim"),
+        reward=RewardConfig(image_size=64, ensemble_size=3, epochs=25, inference_batch_size=1024),
+        sac=SACConfig(hidden=(256, 256), batch_size=256, updates_per_step=1.0),
+        loop=LoopConfig(
+            method="pl",
+            k=4,
+            m=8,
+            total_steps=30_000,
+            steps_per_iteration=500,
+            warmup_iterations=4,
+            buffer_capacity=30_000,
+        ),
+        eval=EvalConfig(every_iterations=10, episodes=10),
+        log=LogConfig(checkpoint_every=10, video_every=20),
+    )
+
+
+PRESETS = {"paper": paper_preset, "quickstart": quickstart_preset}
+
+
+def get_preset(name: str) -> TrainConfig:
+    if name not in PRESETS:
+        raise ConfigError("preset", name, f"one of {sorted(PRESETS)}")
+    return PRESETS[name]()
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _choice(name: str, value: Any, choices: tuple) -> None:
+    if value not in choices:
+        raise ConfigError(name, value, f"one of {list(choices)}")
+
+
+def _at_least(name: str, value: Any, lower: float, *, integer: bool = True) -> None:
+    kind = int if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kind) or value < lower:
+        raise ConfigError(name, value, f"{'an integer' if integer else 'a number'} >= {lower}")
+
+
+def _fraction(name: str, value: Any, *, open_right: bool = True) -> None:
+    ok = isinstance(value, (int, float)) and 0 <= value and (value < 1 if open_right else value <= 1)
+    if not ok:
+        raise ConfigError(name, value, f"a number in [0, 1{')' if open_right else ']'}")
+
+
+def validate(cfg: TrainConfig) -> TrainConfig:
+    """Check every field; raise :class:`ConfigError` naming the first bad one.  Returns ``cfg``."""
+    from rankrl.envs.tasks import resolve_task  # lazy: keeps config import light
+
+    _choice("preset", cfg.preset, tuple(PRESETS) + ("custom",))
+    e = cfg.env
+    e.task = resolve_task(e.task)
+    _at_least("env.image_size", e.image_size, 16)
+    _choice("env.rotation", e.rotation, ROTATIONS)
+    _choice("env.robot", e.robot, ROBOT_VISIBILITY)
+    _at_least("env.max_episode_steps", e.max_episode_steps, 1)
+    if not isinstance(e.camera, str) or not e.camera:
+        raise ConfigError("env.camera", e.camera, "'task' or a Meta-World camera name")
+
+    t = cfg.teacher
+    _choice("teacher.kind", t.kind, TEACHER_KINDS)
+    if t.beta is not None:
+        _at_least("teacher.beta", t.beta, 0, integer=False)
+    _fraction("teacher.mistake_prob", t.mistake_prob, open_right=False)
+    for name in ("skip_threshold", "equal_threshold"):
+        value = getattr(t, name)
+        if value is not None:
+            _at_least(f"teacher.{name}", value, 0, integer=False)
+    _choice("teacher.image_detail", t.image_detail, IMAGE_DETAILS)
+    if t.reasoning_effort is not None:
+        _choice("teacher.reasoning_effort", t.reasoning_effort, REASONING_EFFORTS)
+    _at_least("teacher.timeout_s", t.timeout_s, 0.001, integer=False)
+    _at_least("teacher.workers", t.workers, 1)
+    _at_least("teacher.requests_per_minute", t.requests_per_minute, 0.001, integer=False)
+    _at_least("teacher.max_retries", t.max_retries, 0)
+    _at_least("teacher.jpeg_quality", t.jpeg_quality, 1)
+    if t.max_requests is not None:
+        _at_least("teacher.max_requests", t.max_requests, 0)
+    if t.max_cost is not None:
+        _at_least("teacher.max_cost", t.max_cost, 0, integer=False)
+
+    r = cfg.reward
+    _choice("reward.input", r.input, REWARD_INPUTS)
+    _at_least("reward.image_size", r.image_size, 16)
+    _at_least("reward.ensemble_size", r.ensemble_size, 1)
+    _at_least("reward.lr", r.lr, 1e-12, integer=False)
+    _at_least("reward.batch_size", r.batch_size, 1)
+    _at_least("reward.epochs", r.epochs, 1)
+    _at_least("reward.patience", r.patience, 1)
+    _fraction("reward.val_fraction", r.val_fraction)
+    _at_least("reward.reward_clip", r.reward_clip, 1e-6, integer=False)
+    _at_least("reward.inference_batch_size", r.inference_batch_size, 1)
+    _choice("reward.normalization", r.normalization, NORMALIZATIONS)
+    _choice("reward.device", r.device, DEVICES)
+
+    s = cfg.sac
+    _at_least("sac.batch_size", s.batch_size, 1)
+    _at_least("sac.updates_per_step", s.updates_per_step, 0, integer=False)
+    for name in ("actor_lr", "critic_lr", "alpha_lr", "init_alpha", "tau"):
+        _at_least(f"sac.{name}", getattr(s, name), 1e-12, integer=False)
+    _fraction("sac.gamma", s.gamma)
+    _at_least("sac.target_update_every", s.target_update_every, 1)
+    _at_least("sac.log_every", s.log_every, 1)
+    _choice("sac.device", s.device, DEVICES)
+    if not s.hidden or any((not isinstance(h, int)) or h < 1 for h in s.hidden):
+        raise ConfigError("sac.hidden", s.hidden, "a non-empty list of positive layer widths")
+
+    lp = cfg.loop
+    _choice("loop.method", lp.method, METHODS)
+    _at_least("loop.k", lp.k, 2)
+    _at_least("loop.m", lp.m, 1)
+    _at_least("loop.total_steps", lp.total_steps, 0)
+    _at_least("loop.steps_per_iteration", lp.steps_per_iteration, 1)
+    _at_least("loop.warmup_iterations", lp.warmup_iterations, 0)
+    _at_least("loop.buffer_capacity", lp.buffer_capacity, 1)
+    _at_least("loop.jpeg_quality", lp.jpeg_quality, 1)
+    if lp.jpeg_quality > 100:
+        raise ConfigError("loop.jpeg_quality", lp.jpeg_quality, "an integer in [1, 100]")
+    _choice("loop.sampling", lp.sampling, SAMPLINGS)
+    _at_least("loop.candidate_pool", lp.candidate_pool, 2)
+    _at_least("loop.entropy_k", lp.entropy_k, 1)
+    _at_least("loop.random_steps", lp.random_steps, 0)
+    _at_least("loop.seed", lp.seed, 0)
+    if lp.k > lp.candidate_pool:
+        raise ConfigError("loop.k", lp.k, f"at most loop.candidate_pool ({lp.candidate_pool})")
+
+    _at_least("eval.every_iterations", cfg.eval.every_iterations, 1)
+    _at_least("eval.episodes", cfg.eval.episodes, 1)
+    _at_least("log.checkpoint_every", cfg.log.checkpoint_every, 1)
+    _at_least("log.video_every", cfg.log.video_every, 0)
+    _at_least("log.video_stride", cfg.log.video_stride, 1)
+    return cfg
+
+
+def replace(cfg: TrainConfig, **sections: dict[str, Any]) -> TrainConfig:
+    """A copy of ``cfg`` with fields replaced per section: ``replace(cfg, loop={"k": 3})``."""
+    new = copy.deepcopy(cfg)
+    for section, values in sections.items():
+        if section not in _SECTIONS:
+            raise ConfigError(section, values, f"one of the sections {sorted(_SECTIONS)}")
+        target = getattr(new, section)
+        names = {f.name for f in dataclasses.fields(target)}
+        for key, value in values.items():
+            if key not in names:
+                raise ConfigError(f"{section}.{key}", value, f"one of the fields {sorted(names)}")
+            setattr(target, key, value)
+    return new
+
+
+def apply_overrides(cfg: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
+    """Apply dotted overrides (``{"loop.k": 3, "env.task": "door-close"}``), as sweeps declare them."""
+    sections: dict[str, dict[str, Any]] = {}
+    new = copy.deepcopy(cfg)
+    for dotted, value in overrides.items():
+        if dotted == "preset":
+            continue
+        if "." not in dotted:
+            raise ConfigError(dotted, value, "a dotted field name such as 'loop.k' or 'env.task'")
+        section, key = dotted.split(".", 1)
+        sections.setdefault(section, {})[key] = tuple(value) if isinstance(value, list) else value
+    return replace(new, **sections)

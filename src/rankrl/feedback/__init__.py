@@ -1,0 +1,25 @@
+"""Which frames to ask about (sampling) and how answers become labels (methods)."""
+
+from rankrl.feedback.methods import (
+    QUERY_KIND,
+    TRAIN_MODE,
+    LabelStats,
+    build_queries,
+    calls_per_query,
+    group_size,
+    store_labels,
+    uses_teacher,
+)
+from rankrl.feedback.sampling import sample_queries
+
+__all__ = [
+    "QUERY_KIND",
+    "TRAIN_MODE",
+    "LabelStats",
+    "build_queries",
+    "calls_per_query",
+    "group_size",
+    "sample_queries",
+    "store_labels",
+    "uses_teacher",
+]

@@ -1,0 +1,124 @@
+"""``rankrl bench [--quick]``: run every script in benchmarks/ and write benchmarks/results.md.
+
+Each benchmark script exposes ``main(quick: bool = False) -> dict``; it prints
+its own table and returns its numbers, which this command collects, together
+with the machine and the date, into one Markdown file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import importlib.util
+import json
+import os
+import platform
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Optional
+
+BENCHMARKS = ("sac", "render", "relabel", "teacher", "iteration", "frame_store", "reward")
+"""In the order of the issue's table; each is benchmarks/<name>.py."""
+
+
+def find_benchmarks_dir(start: Optional[Path] = None) -> Path:
+    """benchmarks/ of the checkout: beside the working directory or above this package."""
+    candidates = [Path.cwd() / "benchmarks", Path(__file__).resolve().parents[2] / "benchmarks"]
+    if start is not None:
+        candidates.insert(0, Path(start))
+    for c in candidates:
+        if (c / "sac.py").exists():
+            return c
+    raise FileNotFoundError("benchmarks/ not found: run `rankrl bench` from the rankrl checkout")
+
+
+def machine_info() -> dict[str, Any]:
+    import torch
+
+    info = {
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+        "cuda": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
+    }
+    try:
+        import mujoco
+
+        info["mujoco"] = mujoco.__version__
+    except ImportError:
+        pass
+    return info
+
+
+def _load(path: Path) -> Any:
+    spec = importlib.util.spec_from_file_location(f"rankrl_bench_{path.stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(path.parent))
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.pop(0)
+    return module
+
+
+def _format_value(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, (dict, list)):
+        return json.dumps(value, default=str)
+    return str(value)
+
+
+def to_markdown(info: dict[str, Any], results: dict[str, dict[str, Any]], quick: bool, seconds: float) -> str:
+    lines = [
+        "# Benchmark results",
+        "",
+        f"Written by `rankrl bench{' --quick' if quick else ''}` on {dt.datetime.now().strftime('%Y-%m-%d %H:%M')}"
+        f" in {seconds:.0f} s.",
+        "",
+        "## Machine",
+        "",
+        "| | |",
+        "|---|---|",
+    ]
+    lines += [f"| {k} | {v} |" for k, v in info.items()]
+    for name, numbers in results.items():
+        lines += ["", f"## {name}", "", "| measure | value |", "|---|---|"]
+        lines += [f"| {k} | {_format_value(v)} |" for k, v in numbers.items()]
+    return "\n".join(lines) + "\n"
+
+
+def run_all(quick: bool, only: Optional[list[str]] = None, out: Optional[Path] = None) -> dict[str, dict[str, Any]]:
+    bench_dir = find_benchmarks_dir()
+    names = only or list(BENCHMARKS)
+    unknown = [n for n in names if n not in BENCHMARKS]
+    if unknown:
+        from rankrl.config import ConfigError
+
+        raise ConfigError("--only", unknown, f"names from {list(BENCHMARKS)}")
+    results: dict[str, dict[str, Any]] = {}
+    start = time.perf_counter()
+    for name in names:
+        print(f"\n=== benchmarks/{name}.py{' --quick' if quick else ''}", flush=True)
+        try:
+            results[name] = dict(_load(bench_dir / f"{name}.py").main(quick=quick))
+        except Exception as err:  # one broken benchmark must not hide the others
+            traceback.print_exc()
+            results[name] = {"error": f"{type(err).__name__}: {err}"}
+    out = out or bench_dir / "results.md"
+    out.write_text(to_markdown(machine_info(), results, quick, time.perf_counter() - start))
+    print(f"\nwrote {out}")
+    return results
+
+
+def register_cli(subparsers: Any) -> None:
+    p = subparsers.add_parser("bench", help="run the benchmarks and write benchmarks/results.md")
+    p.add_argument("--quick", action="store_true", help="small sizes; finishes in under 5 minutes on 2 CPU cores")
+    p.add_argument("--only", nargs="+", metavar="NAME", help=f"a subset of {list(BENCHMARKS)}")
+    p.add_argument("--out", type=Path, help="where to write the Markdown (default benchmarks/results.md)")
+    p.set_defaults(func=lambda args: 1 if any("error" in r for r in run_all(args.quick, args.only, args.out).values()) else 0)

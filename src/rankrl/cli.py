@@ -1,0 +1,161 @@
+"""The ``rankrl`` console script: preview, label, train, sweep, report, bench."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from rankrl.config import METHODS, PRESETS, TEACHER_KINDS, ConfigError, TrainConfig, get_preset, validate  # noqa: E402
+
+TRAIN_EPILOG = """\
+Every configuration field can be set with a dotted flag after the shortcuts, for example
+  rankrl train --preset quickstart --loop.sampling state-diverse --reward.ensemble-size 5 --teacher.beta 10
+List them all with: rankrl train --preset paper --help-fields
+"""
+
+
+def _train_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "train",
+        help="train a policy on a learned reward (or the Oracle on the true reward)",
+        description="Run the paper's Algorithms 1-4: warm-up, feedback iterations, reward learning, SAC.",
+        epilog=TRAIN_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--preset", choices=sorted(PRESETS), default=None, help="hyperparameter preset (default: paper)")
+    p.add_argument("--config", type=Path, help="start from a saved config.json instead of a preset")
+    p.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a killed run from its last checkpoint")
+    p.add_argument("--task", help="Meta-World task (short or -v3 name) or cartpole")
+    p.add_argument("--method", choices=METHODS)
+    p.add_argument("--k", type=int, help="frames per ranking query (PL, BT-Kwise)")
+    p.add_argument("--m", type=int, help="queries per feedback iteration")
+    p.add_argument("--teacher", choices=TEACHER_KINDS, help="sim (ground-truth progress) or openai (any compatible API)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--out", type=Path, help="run directory")
+    p.add_argument("--steps", type=int, help="total environment steps")
+    p.add_argument("--base-url", help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1")
+    p.add_argument("--model", help="VLM model name")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="device for SAC and the reward model")
+    p.add_argument("--wandb", action="store_true", help="also log to Weights & Biases")
+    p.add_argument("--no-progress", action="store_true", help="no live progress bar")
+    p.add_argument("--help-fields", action="store_true", help="list every configuration field and exit")
+    p.set_defaults(func=cmd_train)
+    return p
+
+
+def build_train_config(args: argparse.Namespace, extra: Sequence[str]) -> TrainConfig:
+    """Preset (or saved config) -> shortcut flags -> dotted field overrides, then validation."""
+    import tyro
+
+    if args.config is not None and args.preset is not None:
+        raise ConfigError("--config", str(args.config), "either --config or --preset, not both")
+    cfg = TrainConfig.load(args.config) if args.config is not None else get_preset(args.preset or "paper")
+    shortcuts = {
+        ("env", "task"): args.task,
+        ("loop", "method"): args.method,
+        ("loop", "k"): args.k,
+        ("loop", "m"): args.m,
+        ("teacher", "kind"): args.teacher,
+        ("loop", "seed"): args.seed,
+        ("loop", "total_steps"): args.steps,
+        ("teacher", "base_url"): args.base_url,
+        ("teacher", "model"): args.model,
+    }
+    for (section, name), value in shortcuts.items():
+        if value is not None:
+            setattr(getattr(cfg, section), name, value)
+    if args.device is not None:
+        cfg.sac.device = cfg.reward.device = args.device
+    if args.wandb:
+        cfg.log.wandb = True
+    if args.out is not None:
+        cfg.log.out = str(args.out)
+    if args.no_progress:
+        cfg.log.progress_bar = False
+    if extra:
+        cfg = tyro.cli(TrainConfig, default=cfg, args=list(extra), prog="rankrl train")
+    return validate(cfg)
+
+
+def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
+    from rankrl.loop import default_run_dir, train
+    from rankrl.progress import print_run_summary
+
+    if args.help_fields:
+        import tyro
+
+        tyro.cli(TrainConfig, default=get_preset(args.preset or "paper"), args=["--help"], prog="rankrl train")
+        return 0
+    if args.resume is not None:
+        run_dir = args.resume
+        given = [k for k in ("preset", "config", "task", "method", "k", "m", "teacher", "seed", "steps", "out") if getattr(args, k) is not None]
+        if given or extra:
+            raise ConfigError("--resume", str(run_dir), f"no other options (got {given + list(extra)}): a resumed run keeps its saved config.json")
+        cfg_path = run_dir / "config.json"
+        if not cfg_path.exists():
+            raise ConfigError("--resume", str(run_dir), "a run directory holding config.json")
+        cfg = TrainConfig.load(cfg_path)
+        if args.no_progress:
+            cfg.log.progress_bar = False
+        summary = train(cfg, run_dir, resume=True)
+    else:
+        cfg = build_train_config(args, extra)
+        run_dir = Path(cfg.log.out) if cfg.log.out else default_run_dir(cfg)
+        summary = train(cfg, run_dir)
+    print_run_summary(run_dir, summary)
+    return 0
+
+
+def make_parser() -> argparse.ArgumentParser:
+    from rankrl import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="rankrl",
+        description="Robot reward learning from vision-language-model rankings (Plackett-Luce / Bradley-Terry + SAC).",
+    )
+    parser.add_argument("--version", action="version", version=f"rankrl {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    from rankrl.envs.preview import register_cli as register_preview
+    from rankrl.teachers.label import register_cli as register_label
+    from rankrl.sweep.cli import register_cli as register_sweep
+    from rankrl.report.cli import register_cli as register_report
+    from rankrl.bench import register_cli as register_bench
+
+    register_preview(sub)
+    register_label(sub)
+    _train_parser(sub)
+    register_sweep(sub)
+    register_report(sub)
+    register_bench(sub)
+    return parser
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = make_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args, extra = parser.parse_known_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help()
+        return 2
+    try:
+        if args.func is cmd_train:
+            return args.func(args, extra)
+        if extra:
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
+        result = args.func(args)
+        return int(result or 0)
+    except ConfigError as err:
+        print(f"rankrl {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,116 @@
+"""How teacher answers become labels, per feedback method (the paper's Algorithms 2 and 3).
+
+=============  ============  ==================  =========================================
+method         query kind    frames per query    stored as
+=============  ============  ==================  =========================================
+pl             rank          K                   full ranking, trained with Plackett-Luce
+bt-kwise       rank          K                   full ranking, rank-broken into C(K,2) BT pairs
+bt-pairwise    pair          2                   one pair, trained with Bradley-Terry
+rl-vlm-f       rlvlmf        2 (two calls)       one pair, trained with Bradley-Terry
+oracle         (none)        --                  no labels: SAC on the true reward
+=============  ============  ==================  =========================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from rankrl.config import METHODS, ConfigError
+from rankrl.teachers.base import Query, TeacherResult
+
+QUERY_KIND = {"pl": "rank", "bt-kwise": "rank", "bt-pairwise": "pair", "rl-vlm-f": "rlvlmf"}
+TRAIN_MODE = {"pl": "pl", "bt-kwise": "bt", "bt-pairwise": "bt", "rl-vlm-f": "bt"}
+
+
+def _check(method: str) -> None:
+    if method not in METHODS:
+        raise ConfigError("loop.method", method, f"one of {list(METHODS)}")
+
+
+def uses_teacher(method: str) -> bool:
+    _check(method)
+    return method != "oracle"
+
+
+def group_size(method: str, k: int) -> int:
+    """Frames per query: K for the listwise methods, 2 for the pairwise ones."""
+    _check(method)
+    return k if QUERY_KIND.get(method) == "rank" else 2
+
+
+def calls_per_query(method: str) -> int:
+    """Teacher calls one query costs: RL-VLM-F spends an analysis call and a label call."""
+    _check(method)
+    return {"oracle": 0, "rl-vlm-f": 2}.get(method, 1)
+
+
+def build_queries(
+    method: str,
+    uid_groups: np.ndarray,
+    jpegs: Callable[[np.ndarray], list[bytes]],
+    progress: np.ndarray | None,
+    task: str,
+    iteration: int,
+) -> list[Query]:
+    """One :class:`Query` per row of ``uid_groups`` ([M, n] frame uids)."""
+    kind = QUERY_KIND[method]
+    queries = []
+    for q, uids in enumerate(uid_groups):
+        queries.append(
+            Query(
+                query_id=f"it{iteration:05d}-q{q:03d}",
+                kind=kind,
+                jpegs=jpegs(uids),
+                uids=[int(u) for u in uids],
+                progress=None if progress is None else [float(p) for p in progress[q]],
+                task=task,
+            )
+        )
+    return queries
+
+
+@dataclass
+class LabelStats:
+    """What one feedback round produced."""
+
+    stored: int = 0
+    discarded: int = 0
+    abstained: int = 0
+    ties: int = 0
+
+
+def store_labels(
+    method: str,
+    queries: Sequence[Query],
+    results: Sequence[TeacherResult],
+    dataset: Any,
+    inputs: Callable[[list[int]], Any],
+    iteration: int,
+    teacher_name: str,
+) -> LabelStats:
+    """Add every usable answer to ``dataset``; count the rest.
+
+    ``inputs(uids)`` returns what the reward model needs for those frames (JPEG
+    bytes or states); the dataset keeps its own copy so that labels stay valid
+    after the replay buffer overwrites the frames.
+    """
+    stats = LabelStats()
+    for query, result in zip(queries, results):
+        if result.discarded:
+            stats.discarded += 1
+            continue
+        if result.abstained or result.ranking is None:
+            stats.abstained += 1
+            continue
+        if QUERY_KIND[method] == "rank":
+            dataset.add_ranking(query.uids, list(result.ranking), teacher_name, iteration, inputs(query.uids))
+        else:
+            a, b = query.uids
+            label = 0.5 if result.tie else (1.0 if result.ranking[0] == 0 else 0.0)
+            stats.ties += int(result.tie)
+            dataset.add_pair(a, b, label, teacher_name, iteration, inputs([a, b]))
+        stats.stored += 1
+    return stats

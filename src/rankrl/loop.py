@@ -1,0 +1,525 @@
+"""The training loop: the paper's Algorithms 1-4 end to end.
+
+One iteration (``loop.steps_per_iteration`` steps, one fresh trajectory):
+
+* warm-up (Algorithm 1, the first ``loop.warmup_iterations``): collect a
+  trajectory, then SAC updates on PEBBLE's state-entropy reward.  No teacher
+  and no ground-truth reward.  Afterwards the critic is reset, the actor kept.
+* feedback (Algorithms 2-4): collect a trajectory, then in this order
+  1. issue M queries of K (or 2) distinct buffer frames,
+  2. get the teacher's answers (concurrently),
+  3. add the labels to the preference dataset,
+  4. refit the reward model on all labels,
+  5. relabel every stored transition with the new reward model,
+  6. run the SAC updates on the learned reward.
+* Oracle: the same loop on Meta-World's ground-truth reward, with no teacher.
+
+Everything a resumed run needs is checkpointed every ``log.checkpoint_every``
+iterations; see :mod:`rankrl.checkpoint`.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections import defaultdict
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator, Optional
+
+import numpy as np
+import torch
+
+from rankrl import feedback
+from rankrl.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
+from rankrl.config import TrainConfig, validate
+from rankrl.evaluation import EvalResult, evaluate, write_video
+from rankrl.runlog import RunLog
+
+PHASES = ("env", "render", "teacher", "reward_train", "relabel", "sac", "eval", "checkpoint")
+EVAL_SEED_OFFSET = 1_000_003
+"""Evaluation episodes use seeds far from the training episodes' seeds."""
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError("device 'cuda' was asked for but torch sees no CUDA device; use 'auto' or 'cpu'")
+    return torch.device(name)
+
+
+def default_run_dir(cfg: TrainConfig) -> Path:
+    lp = cfg.loop
+    k = f"-k{lp.k}" if feedback.QUERY_KIND.get(lp.method) == "rank" else ""
+    return Path("runs") / f"{cfg.env.task.removesuffix('-v3')}-{lp.method}{k}-m{lp.m}-s{lp.seed}"
+
+
+class PhaseTimer:
+    """Wall-clock seconds per phase, for the iteration and for the whole run."""
+
+    def __init__(self) -> None:
+        self.total: dict[str, float] = defaultdict(float)
+        self.current: dict[str, float] = defaultdict(float)
+
+    @contextmanager
+    def __call__(self, phase: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            elapsed = time.perf_counter() - start
+            self.current[phase] += elapsed
+            self.total[phase] += elapsed
+
+    def pop_iteration(self) -> dict[str, float]:
+        out = {p: round(self.current.get(p, 0.0), 4) for p in PHASES}
+        self.current = defaultdict(float)
+        return out
+
+
+class AuditTotals:
+    """Running means of the label audit (agreement of the teacher's answers with ground truth)."""
+
+    KEYS = ("kendall_tau", "pairwise_accuracy", "top1_accuracy")
+
+    def __init__(self) -> None:
+        self.sums = {k: 0.0 for k in self.KEYS}
+        self.count = 0
+
+    def add(self, audits: list[dict[str, float]]) -> dict[str, Optional[float]]:
+        batch = {k: [a[k] for a in audits if a.get(k) is not None] for k in self.KEYS}
+        for a in audits:
+            if a.get("kendall_tau") is None:
+                continue
+            self.count += 1
+            for k in self.KEYS:
+                self.sums[k] += float(a.get(k) or 0.0)
+        return {k: (float(np.mean(v)) if v else None) for k, v in batch.items()}
+
+    def means(self) -> dict[str, Optional[float]]:
+        return {k: (self.sums[k] / self.count if self.count else None) for k in self.KEYS}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"sums": dict(self.sums), "count": self.count}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.sums = dict(state["sums"])
+        self.count = int(state["count"])
+
+
+class Trainer:
+    """Owns every part of one run and steps through its iterations."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: Path, resume: bool = False):
+        from rankrl.buffer.frames import FrameStore
+        from rankrl.buffer.replay import ReplayBuffer
+        from rankrl.envs import make_env
+        from rankrl.rl.entropy import StateEntropyReward
+        from rankrl.rl.sac import SAC
+
+        self.cfg = validate(cfg)
+        self.run_dir = Path(run_dir)
+        self.method = cfg.loop.method
+        self.seed = cfg.loop.seed
+        self.n_iterations = cfg.iterations
+        self.device = resolve_device(cfg.sac.device)
+        random.seed(self.seed)
+        np.random.seed(self.seed % 2**32)
+        torch.manual_seed(self.seed)
+        self.rng = np.random.default_rng(self.seed)
+
+        self.env = make_env(cfg.env.task, self.seed, cfg.env)
+        self.eval_env = make_env(cfg.env.task, self.seed + EVAL_SEED_OFFSET, cfg.env)
+        obs_dim = int(np.prod(self.env.observation_space.shape))
+        act_dim = int(np.prod(self.env.action_space.shape))
+        self.uses_teacher = feedback.uses_teacher(self.method)
+        # Frames are rendered whenever a teacher or an image reward will look at them.
+        # The Oracle never does, so it skips rendering (videos come from evaluation).
+        self.needs_frames = self.uses_teacher and (cfg.reward.input == "image" or cfg.teacher.kind != "sim")
+        capacity = cfg.loop.buffer_capacity
+        self.frames = (
+            FrameStore(capacity, cfg.env.image_size, cfg.reward.image_size, cfg.loop.jpeg_quality)
+            if self.needs_frames
+            else None
+        )
+        self.buffer = ReplayBuffer(capacity, obs_dim, act_dim, self.frames, device=self.device)
+        self.sac = SAC(
+            obs_dim,
+            act_dim,
+            cfg.sac,
+            action_low=self.env.action_space.low,
+            action_high=self.env.action_space.high,
+            seed=self.seed,
+        )
+        self.entropy = StateEntropyReward(k=cfg.loop.entropy_k)
+        self.reward_model = None
+        self.dataset = None
+        self.teacher = None
+        if self.uses_teacher:
+            from rankrl.reward import PreferenceDataset, RewardModel
+            from rankrl.teachers import make_teacher
+
+            self.reward_model = RewardModel(cfg.reward, obs_dim=obs_dim, seed=self.seed)
+            self.dataset = PreferenceDataset()
+            self.teacher = make_teacher(cfg.teacher, cfg.env.task, self.seed, self.run_dir)
+        self.timer = PhaseTimer()
+        self.audit = AuditTotals()
+        self.iteration = 0
+        self.env_step = 0
+        self.label_counts = {"stored": 0, "discarded": 0, "abstained": 0, "ties": 0}
+        self.last_eval: Optional[EvalResult] = None
+        self.reward_metrics: dict[str, Any] = {}
+        self.reward_fitted = False
+        self.budget_notice_logged = False
+
+        start_iteration = None
+        if resume:
+            ckpt = latest_checkpoint(self.run_dir)
+            if ckpt is None:
+                raise FileNotFoundError(f"--resume: no complete checkpoint in {self.run_dir / 'checkpoints'}")
+            self._restore(ckpt)
+            start_iteration = self.iteration
+        self.log = RunLog(self.run_dir, cfg.log, cfg.to_dict(), resume_iteration=start_iteration)
+
+    # ------------------------------------------------------------------ collection
+
+    def _policy(self, deterministic: bool):
+        return lambda obs: self.sac.act(obs, deterministic=deterministic)
+
+    def collect(self) -> dict[str, float]:
+        """One fresh trajectory of ``steps_per_iteration`` steps into the buffer (Algorithm 1/4, line 2)."""
+        cfg = self.cfg.loop
+        episode_seed = self.seed * 100_000 + self.iteration
+        with self.timer("env"):
+            obs, _ = self.env.reset(seed=episode_seed)
+        ret, success, progress = 0.0, 0.0, 0.0
+        for t in range(cfg.steps_per_iteration):
+            with self.timer("env"):
+                if self.env_step < cfg.random_steps:
+                    action = self.rng.uniform(self.env.action_space.low, self.env.action_space.high).astype(np.float32)
+                else:
+                    action = self.sac.act(obs, deterministic=False)
+                next_obs, reward, terminated, truncated, info = self.env.step(action)
+            with self.timer("render"):
+                frame = self.env.render_frame() if self.needs_frames else None
+                self.buffer.add(obs, action, next_obs, terminated, info["progress"], reward, frame)
+            self.env_step += 1
+            ret += float(reward)
+            success = max(success, float(info.get("success", 0.0)))
+            progress = float(info["progress"])
+            obs = next_obs
+            if terminated or truncated:
+                if t + 1 < cfg.steps_per_iteration:
+                    with self.timer("env"):
+                        obs, _ = self.env.reset(seed=episode_seed + 7_919 * (t + 1))
+        return {"episode_return": ret, "episode_success": success, "episode_final_progress": progress}
+
+    # ------------------------------------------------------------------ feedback
+
+    def _inputs(self, uids: list[int]) -> Any:
+        slots = self.buffer.uid_to_slot(np.asarray(uids))
+        if self.cfg.reward.input == "image":
+            return self.frames.jpegs(slots)
+        return self.buffer.states(slots)
+
+    def _reward_inputs(self, slots: np.ndarray) -> Any:
+        if self.cfg.reward.input == "image":
+            return self.frames.reward_frames(slots)
+        return self.buffer.states(slots)
+
+    def _member_scores(self, slots: np.ndarray) -> np.ndarray:
+        return self.reward_model.member_scores(self._reward_inputs(np.asarray(slots)))
+
+    def feedback_round(self) -> dict[str, Any]:
+        """Algorithms 2-3: M queries, the teacher's answers, the dataset update."""
+        cfg = self.cfg.loop
+        if self.teacher.budget_exhausted:
+            return {"queries": 0, "budget_exhausted": True}
+        n = feedback.group_size(self.method, cfg.k)
+        valid = self.buffer.valid_slots()
+        slot_groups = feedback.sample_queries(
+            cfg.sampling,
+            valid,
+            cfg.m,
+            n,
+            self.rng,
+            pool=cfg.candidate_pool,
+            member_scores=self._member_scores if self.reward_fitted else None,
+            states=self.buffer.states,
+        )
+        uid_groups = self.buffer.slot_to_uid(slot_groups)
+        progress = self.buffer.progress_of(slot_groups)
+        queries = feedback.build_queries(
+            self.method,
+            uid_groups,
+            lambda uids: self.frames.jpegs(self.buffer.uid_to_slot(np.asarray(uids))) if self.frames else [],
+            progress,
+            self.cfg.env.task,
+            self.iteration,
+        )
+        with self.timer("teacher"):
+            results = self.teacher.answer(queries)
+        stats = feedback.store_labels(
+            self.method, queries, results, self.dataset, self._inputs, self.iteration, self.cfg.teacher.kind
+        )
+        for key in self.label_counts:
+            self.label_counts[key] += getattr(stats, key)
+        audit = self.audit.add([r.audit for r in results if r.audit])
+        return {
+            "queries": len(queries),
+            "labels_stored": stats.stored,
+            "discarded": stats.discarded,
+            "abstained": stats.abstained,
+            "ties": stats.ties,
+            "label_audit": audit,
+            "budget_exhausted": self.teacher.budget_exhausted,
+        }
+
+    def update_reward(self, new_labels: bool) -> dict[str, Any]:
+        """Algorithm 4, lines 4-5: refit on all labels, then relabel every stored transition."""
+        if len(self.dataset) == 0:
+            return {}
+        if new_labels or not self.reward_fitted:
+            with self.timer("reward_train"):
+                metrics = self.reward_model.fit(self.dataset, mode=feedback.TRAIN_MODE[self.method])
+                valid = self.buffer.valid_slots()
+                sample = self.rng.choice(valid, size=min(len(valid), 2048), replace=False)
+                self.reward_model.calibrate(self._reward_inputs(np.sort(sample)))
+            self.reward_fitted = True
+            with self.timer("relabel"):
+                self.buffer.relabel(self._predict_slots)
+            metrics["reward_kendall_tau"] = self._heldout_kendall()
+            self.reward_metrics = metrics
+            return metrics
+        # No new labels (the spend cap was reached): the model is unchanged, so only
+        # this iteration's new transitions need a reward.
+        with self.timer("relabel"):
+            n = self.cfg.loop.steps_per_iteration
+            uids = np.arange(self.buffer.total_added - n, self.buffer.total_added)
+            self.buffer.relabel(self._predict_slots, slots=self.buffer.uid_to_slot(uids))
+        return {}
+
+    def _predict_slots(self, slots: np.ndarray) -> np.ndarray:
+        return self.reward_model.predict(self._reward_inputs(slots))
+
+    def _heldout_kendall(self, n: int = 512) -> Optional[float]:
+        """Kendall tau of the learned reward against ground-truth progress, on frames no label used."""
+        from rankrl.reward import kendall_tau
+
+        valid = self.buffer.valid_slots()
+        labelled = self.dataset.uids()
+        free = valid[~np.isin(self.buffer.slot_to_uid(valid), labelled)]
+        if len(free) < 3:
+            return None
+        pick = np.sort(self.rng.choice(free, size=min(n, len(free)), replace=False))
+        return kendall_tau(self._predict_slots(pick), self.buffer.progress_of(pick))
+
+    # ------------------------------------------------------------------ SAC
+
+    def sac_updates(self, warmup: bool) -> dict[str, float]:
+        cfg = self.cfg
+        n_updates = int(round(cfg.loop.steps_per_iteration * cfg.sac.updates_per_step))
+        if self.buffer.size < cfg.sac.batch_size:
+            return {}
+        source = "gt" if self.method == "oracle" else "learned"
+        with self.timer("sac"):
+            all_states = self.buffer.all_states() if warmup else None
+            for _ in range(n_updates):
+                batch = self.buffer.sample(cfg.sac.batch_size, reward=source)
+                if warmup:
+                    batch.reward = self.entropy(batch.obs, all_states)
+                self.sac.update(batch)
+            metrics = self.sac.metrics()
+        return metrics
+
+    # ------------------------------------------------------------------ evaluation, checkpoints
+
+    def run_eval(self, record_video: bool) -> EvalResult:
+        with self.timer("eval"):
+            result = evaluate(
+                self.eval_env,
+                self._policy(deterministic=True),
+                self.cfg.eval.episodes,
+                eval_seed=self.seed + EVAL_SEED_OFFSET,
+                video_stride=self.cfg.log.video_stride if record_video else None,
+            )
+        self.last_eval = result
+        self.log.log_eval(result.row(self.env_step, self.iteration))
+        if record_video:
+            write_video(result.frames, self.run_dir / "videos" / f"iter{self.iteration + 1:05d}.gif")
+        return result
+
+    def state_dict(self) -> dict[str, Any]:
+        state = {
+            "iteration": self.iteration,
+            "env_step": self.env_step,
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+            "python_rng": random.getstate(),
+            "buffer": self.buffer.state_dict(),
+            "frames": self.frames.state_dict() if self.frames is not None else None,
+            "sac": self.sac.state_dict(),
+            "entropy": self.entropy.state_dict(),
+            "timer": dict(self.timer.total),
+            "audit": self.audit.state_dict(),
+            "label_counts": dict(self.label_counts),
+            "reward_fitted": self.reward_fitted,
+            "reward_metrics": self.reward_metrics,
+            "last_eval": None if self.last_eval is None else self.last_eval.row(0, 0),
+        }
+        if self.uses_teacher:
+            state["reward_model"] = self.reward_model.state_dict()
+            state["teacher"] = self.teacher.state_dict()
+        return state
+
+    def _restore(self, ckpt: Path) -> None:
+        state = load_checkpoint(ckpt)
+        self.iteration = state["iteration"]
+        self.env_step = state["env_step"]
+        self.rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        if state["cuda_rng"] is not None and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["cuda_rng"])
+        random.setstate(state["python_rng"])
+        self.buffer.load_state_dict(state["buffer"])
+        if self.frames is not None:
+            self.frames.load_state_dict(state["frames"])
+        self.sac.load_state_dict(state["sac"])
+        self.entropy.load_state_dict(state["entropy"])
+        self.timer.total.update(state["timer"])
+        self.audit.load_state_dict(state["audit"])
+        self.label_counts = dict(state["label_counts"])
+        self.reward_fitted = state["reward_fitted"]
+        self.reward_metrics = state["reward_metrics"]
+        if state["last_eval"] is not None:
+            row = dict(state["last_eval"])
+            self.last_eval = EvalResult(
+                success_rate=row["success_rate"],
+                success_rate_final=row["success_rate_final"],
+                mean_return=row["mean_return"],
+                mean_final_progress=row["mean_final_progress"],
+                episodes=int(row["episodes"]),
+            )
+        if self.uses_teacher:
+            from rankrl.reward import PreferenceDataset
+
+            self.reward_model.load_state_dict(state["reward_model"])
+            self.teacher.load_state_dict(state["teacher"])
+            self.dataset = PreferenceDataset.load(ckpt / "dataset")
+
+    def save(self) -> None:
+        with self.timer("checkpoint"):
+            writer = (lambda d: self.dataset.save(d / "dataset")) if self.dataset is not None else None
+            save_checkpoint(self.run_dir, self.iteration, self.state_dict(), writer)
+
+    # ------------------------------------------------------------------ the loop
+
+    def step_iteration(self) -> dict[str, Any]:
+        """Run iteration ``self.iteration`` and return its metrics line."""
+        cfg = self.cfg
+        warm = self.iteration < cfg.loop.warmup_iterations
+        start = time.perf_counter()
+        line: dict[str, Any] = {"iteration": self.iteration, "phase": "warmup" if warm else "feedback"}
+        line.update(self.collect())
+        if not warm and self.iteration == cfg.loop.warmup_iterations and cfg.loop.warmup_iterations > 0:
+            if cfg.loop.critic_reset:
+                self.sac.reset_critic()
+                line["critic_reset"] = True
+        if not warm and self.uses_teacher:
+            fb = self.feedback_round()
+            line["feedback"] = fb
+            reward_metrics = self.update_reward(new_labels=fb.get("labels_stored", 0) > 0)
+            if reward_metrics:
+                line["reward"] = reward_metrics
+            if fb.get("budget_exhausted") and not self.budget_notice_logged:
+                self.budget_notice_logged = True
+                line["notice"] = "teacher spend cap reached: querying stopped, training goes on with the labels it has"
+        line["sac"] = self.sac_updates(warmup=warm)
+        line["env_step"] = self.env_step
+        if self.uses_teacher:
+            line["teacher"] = self.teacher.counters()
+            line["dataset"] = {"labels": len(self.dataset), **self.label_counts}
+        last = self.iteration + 1 == self.n_iterations
+        if (self.iteration + 1) % cfg.eval.every_iterations == 0 or last:
+            video = cfg.log.video_every > 0 and ((self.iteration + 1) % cfg.log.video_every == 0 or last)
+            line["eval"] = self.run_eval(record_video=video).row(self.env_step, self.iteration)
+        line["timings"] = self.timer.pop_iteration()
+        line["wall_seconds"] = round(time.perf_counter() - start, 4)
+        self.log.log_iteration(line)
+        self.iteration += 1
+        if self.iteration % cfg.log.checkpoint_every == 0 and not last:
+            self.save()
+        return line
+
+    def summary(self) -> dict[str, Any]:
+        counters = self.teacher.counters() if self.teacher is not None else {}
+        audit = self.audit.means()
+        ev = self.last_eval
+        return {
+            "status": "finished",
+            "task": self.cfg.env.task,
+            "method": self.method,
+            "k": self.cfg.loop.k,
+            "m": self.cfg.loop.m,
+            "seed": self.seed,
+            "final_success_rate": ev.success_rate if ev else None,
+            "final_success_rate_final": ev.success_rate_final if ev else None,
+            "final_mean_return": ev.mean_return if ev else None,
+            "final_mean_progress": ev.mean_final_progress if ev else None,
+            "env_steps": self.env_step,
+            "iterations": self.iteration,
+            "teacher_requests": counters.get("requests", 0),
+            "input_tokens": counters.get("input_tokens", 0),
+            "output_tokens": counters.get("output_tokens", 0),
+            "estimated_cost": counters.get("cost", 0.0),
+            "discarded_queries": self.label_counts["discarded"],
+            "abstained_queries": self.label_counts["abstained"],
+            "labels": len(self.dataset) if self.dataset is not None else 0,
+            "label_kendall_tau": audit["kendall_tau"],
+            "label_pairwise_accuracy": audit["pairwise_accuracy"],
+            "label_top1_accuracy": audit["top1_accuracy"],
+            "reward_kendall_tau": self.reward_metrics.get("reward_kendall_tau"),
+            "budget_exhausted": bool(self.teacher.budget_exhausted) if self.teacher is not None else False,
+            "teacher": counters,
+            "wall_seconds": {p: round(self.timer.total.get(p, 0.0), 3) for p in PHASES},
+        }
+
+    def run(self, progress_bar: Optional[bool] = None) -> dict[str, Any]:
+        from rankrl.progress import TrainProgress
+
+        show = self.cfg.log.progress_bar if progress_bar is None else progress_bar
+        try:
+            with TrainProgress(self.n_iterations, self.cfg.loop.total_steps, enabled=show) as bar:
+                bar.update(self.iteration, self.env_step, self.last_eval, self._teacher_brief())
+                while self.iteration < self.n_iterations:
+                    line = self.step_iteration()
+                    if "notice" in line:
+                        bar.note(line["notice"])
+                    bar.update(self.iteration, self.env_step, self.last_eval, self._teacher_brief())
+            summary = self.summary()
+            self.log.write_summary(summary)
+            return summary
+        finally:
+            self.close()
+
+    def _teacher_brief(self) -> dict[str, float]:
+        if self.teacher is None:
+            return {}
+        c = self.teacher.counters()
+        return {"requests": c.get("requests", 0), "cost": c.get("cost", 0.0)}
+
+    def close(self) -> None:
+        self.log.close()
+        if self.teacher is not None:
+            self.teacher.close()
+        self.env.close()
+        self.eval_env.close()
+
+
+def train(cfg: TrainConfig, out: Optional[Path] = None, resume: bool = False, progress_bar: Optional[bool] = None) -> dict[str, Any]:
+    """Run (or resume) one training run; returns its summary (also written to ``summary.json``)."""
+    run_dir = Path(out) if out is not None else Path(cfg.log.out) if cfg.log.out else default_run_dir(cfg)
+    cfg.log.out = str(run_dir)
+    return Trainer(cfg, run_dir, resume=resume).run(progress_bar=progress_bar)

@@ -1,0 +1,101 @@
+"""A live progress bar for training: step, iteration, latest success rate, teacher calls and cost."""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+
+class TrainProgress:
+    """Context manager around a rich progress bar; a no-op when disabled (tests, sweeps)."""
+
+    def __init__(self, iterations: int, total_steps: int, enabled: bool = True, console: Optional[Console] = None):
+        self.enabled = enabled
+        self.iterations = iterations
+        self.total_steps = total_steps
+        self.console = console or Console(stderr=True)
+        self._progress: Optional[Progress] = None
+        self._task = None
+
+    def __enter__(self) -> "TrainProgress":
+        if self.enabled:
+            self._progress = Progress(
+                TextColumn("[bold]train[/]"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[info]}"),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                console=self.console,
+                transient=False,
+            )
+            self._progress.__enter__()
+            self._task = self._progress.add_task("train", total=self.iterations, info="")
+        return self
+
+    def update(self, iteration: int, env_step: int, last_eval: Any, teacher: dict[str, float]) -> None:
+        if self._progress is None:
+            return
+        parts = [f"step {env_step:,}/{self.total_steps:,}"]
+        if last_eval is not None:
+            parts.append(f"success {last_eval.success_rate:.0%}")
+        if teacher:
+            parts.append(f"teacher {int(teacher.get('requests', 0))} calls ${teacher.get('cost', 0.0):.2f}")
+        self._progress.update(self._task, completed=iteration, info=" | ".join(parts))
+
+    def note(self, message: str) -> None:
+        self.console.print(f"[yellow]{message}[/]")
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._progress is not None:
+            self._progress.__exit__(*exc)
+            self._progress = None
+
+
+_BLOCKS = " ▁▂▃▄▅▆▇█"
+
+
+def sparkline(values: list[float], lo: float = 0.0, hi: float = 1.0) -> str:
+    """Unicode bars for values in [lo, hi]."""
+    span = (hi - lo) or 1.0
+    return "".join(_BLOCKS[min(8, max(0, round((v - lo) / span * 8)))] for v in values)
+
+
+def print_run_summary(run_dir: Any, summary: dict[str, Any], console: Optional[Console] = None) -> None:
+    """The end-of-run report: the success curve, the learned reward's Kendall tau, teacher use and timings."""
+    from rich.table import Table
+
+    from rankrl.runlog import read_eval
+
+    console = console or Console()
+    rows = read_eval(run_dir)
+    table = Table(title=f"evaluation ({summary.get('task')}, {summary.get('method')})")
+    for col in ("env step", "success", "success at end", "return", "final progress"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(
+            f"{int(r['env_step']):,}",
+            f"{r['success_rate']:.0%}",
+            f"{r['success_rate_final']:.0%}",
+            f"{r['mean_return']:.1f}",
+            f"{r['mean_final_progress']:.2f}",
+        )
+    console.print(table)
+    if rows:
+        console.print(f"success curve  {sparkline([r['success_rate'] for r in rows])}  (0-100%, one bar per evaluation)")
+    tau = summary.get("reward_kendall_tau")
+    if tau is not None:
+        console.print(f"learned reward vs ground-truth progress: Kendall tau = {tau:.3f} (held-out buffer frames)")
+    if summary.get("teacher_requests"):
+        audit = summary.get("label_kendall_tau")
+        audit_txt = f", label agreement tau = {audit:.3f}" if audit is not None else ""
+        console.print(
+            f"teacher: {summary['teacher_requests']} requests, {summary['input_tokens']:,} input tokens, "
+            f"${summary['estimated_cost']:.2f}, {summary['discarded_queries']} discarded{audit_txt}"
+        )
+    walls = summary.get("wall_seconds", {})
+    if walls:
+        console.print("wall time per phase: " + ", ".join(f"{k} {v:.1f}s" for k, v in walls.items() if v))
+    console.print(f"run directory: {run_dir}")

@@ -1,0 +1,144 @@
+"""The run directory: config.json, metrics.jsonl, eval.csv, summary.json, TensorBoard, W&B.
+
+On resume the logs are cut back to the checkpoint's iteration, so a resumed
+run's files hold each iteration exactly once.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Optional
+
+from rankrl.config import LogConfig
+
+EVAL_COLUMNS = [
+    "env_step",
+    "iteration",
+    "success_rate",
+    "success_rate_final",
+    "mean_return",
+    "mean_final_progress",
+    "episodes",
+]
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):  # numpy / torch scalars
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def flatten(metrics: dict[str, Any], prefix: str = "") -> dict[str, float]:
+    """Numeric leaves of a nested dict as ``{"a/b": value}`` (for TensorBoard and W&B)."""
+    out: dict[str, float] = {}
+    for key, value in metrics.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{name}/"))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) and value is not None:
+            out[name] = float(value)
+    return out
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+class RunLog:
+    """Writes everything a run records; safe to reopen on resume."""
+
+    def __init__(self, run_dir: Path, config: LogConfig, full_config: dict[str, Any], resume_iteration: Optional[int] = None):
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.config = config
+        self.metrics_path = self.run_dir / "metrics.jsonl"
+        self.eval_path = self.run_dir / "eval.csv"
+        write_json_atomic(self.run_dir / "config.json", full_config)
+        if resume_iteration is None:
+            for path in (self.metrics_path, self.eval_path, self.run_dir / "summary.json"):
+                path.unlink(missing_ok=True)
+        else:
+            self._truncate(resume_iteration)
+        if not self.eval_path.exists():
+            with self.eval_path.open("w", newline="") as f:
+                csv.writer(f).writerow(EVAL_COLUMNS)
+        self._tb = None
+        if config.tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tb = SummaryWriter(str(self.run_dir / "tb"), purge_step=None)
+        self._wandb = None
+        if config.wandb:
+            import wandb  # optional extra: pip install 'rankrl[wandb]'
+
+            self._wandb = wandb.init(project=config.wandb_project, dir=str(self.run_dir), config=full_config, resume="allow")
+
+    def _truncate(self, iteration: int) -> None:
+        """Drop log lines written after the checkpoint at ``iteration`` (they will be written again)."""
+        if self.metrics_path.exists():
+            kept = [
+                line
+                for line in self.metrics_path.read_text().splitlines()
+                if line.strip() and json.loads(line).get("iteration", -1) < iteration
+            ]
+            self.metrics_path.write_text("".join(line + "\n" for line in kept))
+        if self.eval_path.exists():
+            with self.eval_path.open(newline="") as f:
+                rows = [r for r in csv.DictReader(f) if int(r["iteration"]) < iteration]
+            with self.eval_path.open("w", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=EVAL_COLUMNS)
+                writer.writeheader()
+                writer.writerows(rows)
+        (self.run_dir / "summary.json").unlink(missing_ok=True)
+
+    def log_iteration(self, metrics: dict[str, Any]) -> None:
+        with self.metrics_path.open("a") as f:
+            f.write(json.dumps(_jsonable(metrics)) + "\n")
+        step = int(metrics.get("env_step", 0))
+        scalars = flatten(metrics)
+        if self._tb is not None:
+            for name, value in scalars.items():
+                self._tb.add_scalar(name, value, step)
+        if self._wandb is not None:
+            self._wandb.log(scalars, step=step)
+
+    def log_eval(self, row: dict[str, Any]) -> None:
+        with self.eval_path.open("a", newline="") as f:
+            csv.DictWriter(f, fieldnames=EVAL_COLUMNS, extrasaction="ignore").writerow(_jsonable(row))
+        if self._tb is not None:
+            for name in ("success_rate", "success_rate_final", "mean_return", "mean_final_progress"):
+                self._tb.add_scalar(f"eval/{name}", float(row[name]), int(row["env_step"]))
+
+    def write_summary(self, summary: dict[str, Any]) -> None:
+        write_json_atomic(self.run_dir / "summary.json", summary)
+        if self._wandb is not None:
+            self._wandb.summary.update(flatten(summary))
+
+    def flush(self) -> None:
+        if self._tb is not None:
+            self._tb.flush()
+
+    def close(self) -> None:
+        if self._tb is not None:
+            self._tb.close()
+            self._tb = None
+        if self._wandb is not None:
+            self._wandb.finish()
+            self._wandb = None
+
+
+def read_eval(run_dir: Path) -> list[dict[str, float]]:
+    with (Path(run_dir) / "eval.csv").open(newline="") as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]

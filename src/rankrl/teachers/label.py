@@ -1,0 +1,388 @@
+"""``rankrl label``: try a teacher (a VLM and its prompt, or the simulated one) on rendered frames.
+
+It renders frames from scripted and random episodes of a task, asks N queries
+of K frames, and writes::
+
+    DIR/labels.jsonl       one JSON object per query (frames, answer or null + reason,
+                           true order, Kendall tau, tokens, latency, ...)
+    DIR/sheets/<id>.png    a contact sheet per query: the frames with the teacher's and the true order
+    DIR/summary.json       the teacher's counters
+    DIR/teacher_cache/     the VLM response cache (a rerun pays nothing)
+
+and prints a summary table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+import numpy as np
+
+from rankrl.config import (
+    IMAGE_DETAILS,
+    REASONING_EFFORTS,
+    TEACHER_KINDS,
+    ConfigError,
+    EnvConfig,
+    TeacherConfig,
+    TrainConfig,
+    validate,
+)
+
+QUERY_KINDS = ("rank", "pair", "rlvlmf")
+SAMPLINGS = ("uniform", "spread")
+
+
+@dataclass
+class FramePool:
+    """Rendered frames with where they came from."""
+
+    frames: np.ndarray  # uint8 [N, H, W, 3]
+    progress: np.ndarray  # float [N]
+    episode: np.ndarray  # int [N]
+    step: np.ndarray  # int [N]
+    policy: list[str]  # "scripted" | "random", per frame
+
+    def __len__(self) -> int:
+        return int(self.progress.shape[0])
+
+
+def collect_frames(
+    task: str,
+    seed: int,
+    env_config: EnvConfig,
+    episodes: int,
+    stride: int,
+    max_steps: int,
+) -> FramePool:
+    """Frames every ``stride`` steps of ``episodes`` episodes: the first half scripted, the rest random."""
+    from rankrl.envs import make_env
+
+    env = make_env(task, seed, env_config)
+    rng = np.random.default_rng(seed)
+    frames, progress, episode, step, policy = [], [], [], [], []
+    n_scripted = (episodes + 1) // 2
+    try:
+        for ep in range(episodes):
+            scripted = ep < n_scripted
+            obs, _ = env.reset(seed=seed * 1000 + ep)
+            for t in range(1, min(max_steps, env.max_episode_steps) + 1):
+                if scripted:
+                    action = env.scripted_action(obs)
+                else:
+                    low, high = env.action_space.low, env.action_space.high
+                    action = rng.uniform(low, high).astype(np.float32)
+                obs, _, terminated, truncated, info = env.step(action)
+                if t % stride == 0:
+                    frames.append(env.render_frame())
+                    progress.append(float(info["progress"]))
+                    episode.append(ep)
+                    step.append(t)
+                    policy.append("scripted" if scripted else "random")
+                if terminated or truncated:
+                    break
+    finally:
+        env.close()
+    return FramePool(np.stack(frames), np.asarray(progress), np.asarray(episode), np.asarray(step), policy)
+
+
+def sample_groups(pool: FramePool, n: int, k: int, rng: np.random.Generator, sampling: str) -> np.ndarray:
+    """[n, k] distinct frame indices per query.
+
+    ``uniform``: any k frames (as the training loop samples).  ``spread``: the
+    distinct progress levels (rounded to 1e-3) are split into k strata and each
+    query takes one frame from a random level of every stratum, so its frames
+    differ in progress; with fewer than k levels it falls back to uniform.
+    """
+    if k > len(pool):
+        raise ConfigError("--k", k, f"at most the number of rendered frames ({len(pool)})")
+    rounded = np.round(pool.progress, 3)
+    levels = np.unique(rounded)
+    if sampling == "uniform" or levels.shape[0] < k:
+        return np.stack([rng.choice(len(pool), size=k, replace=False) for _ in range(n)])
+    strata = np.array_split(levels, k)
+    groups = [[int(rng.choice(np.flatnonzero(rounded == rng.choice(stratum)))) for stratum in strata] for _ in range(n)]
+    return rng.permuted(np.asarray(groups), axis=1)
+
+
+def contact_sheet(
+    frames: np.ndarray,
+    progress: Sequence[float],
+    ranking: Optional[Sequence[int]],
+    true_order: Sequence[int],
+    title: str,
+    tile: int = 200,
+) -> "Any":
+    """A PIL image: the frames in query order, each captioned with its true and teacher rank."""
+    from PIL import Image, ImageDraw
+
+    k = len(frames)
+    caption_h, title_h, pad = 34, 22, 4
+    sheet = Image.new("RGB", (k * (tile + pad) + pad, title_h + tile + caption_h + pad), "white")
+    draw = ImageDraw.Draw(sheet)
+    draw.text((pad, 4), title, fill="black")
+    true_rank = {pos: r + 1 for r, pos in enumerate(true_order)}
+    teacher_rank = {pos: r + 1 for r, pos in enumerate(ranking)} if ranking is not None else {}
+    for i in range(k):
+        x = pad + i * (tile + pad)
+        sheet.paste(Image.fromarray(frames[i]).resize((tile, tile)), (x, title_h))
+        t = teacher_rank.get(i)
+        ok = t is not None and t == true_rank[i]
+        line1 = f"#{i}  progress {progress[i]:.3f}"
+        line2 = f"true {true_rank[i]}  teacher {t if t is not None else '-'}"
+        draw.text((x, title_h + tile + 2), line1, fill="black")
+        draw.text((x, title_h + tile + 16), line2, fill="darkgreen" if ok else ("black" if t is None else "red"))
+    return sheet
+
+
+def teacher_config_from_args(args: argparse.Namespace) -> TeacherConfig:
+    cfg = TeacherConfig(kind=args.teacher)
+    fields = {
+        "base_url": args.base_url,
+        "model": args.model,
+        "api_key_env": args.api_key_env,
+        "image_detail": args.detail,
+        "reasoning_effort": args.reasoning_effort,
+        "temperature": args.temperature,
+        "max_output_tokens": args.max_output_tokens,
+        "timeout_s": args.timeout,
+        "workers": args.workers,
+        "requests_per_minute": args.rpm,
+        "max_retries": args.max_retries,
+        "prompts_file": args.prompts_file,
+        "task_description": args.task_description,
+        "max_requests": args.max_requests,
+        "max_cost": args.max_cost,
+        "prices_file": args.prices_file,
+        "beta": args.beta,
+        "mistake_prob": args.mistake_prob,
+        "skip_threshold": args.skip_threshold,
+        "equal_threshold": args.equal_threshold,
+    }
+    for name, value in fields.items():
+        if value is not None:
+            setattr(cfg, name, value)
+    cfg.structured_output = not args.no_structured
+    cfg.cache = not args.no_cache
+    return cfg
+
+
+def register_cli(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``label`` subcommand."""
+    p = subparsers.add_parser(
+        "label",
+        help="ask a teacher (VLM or simulated) to rank rendered frames and audit its answers",
+        description="Render frames of a task, ask N queries of K frames, write labels.jsonl, contact sheets "
+        "and a summary. Try a VLM and a prompt with this before a training run.",
+    )
+    p.add_argument("--task", required=True, help="Meta-World task (short or -v3 name) or cartpole")
+    p.add_argument("--teacher", choices=TEACHER_KINDS, default="sim")
+    p.add_argument("--base-url", help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1")
+    p.add_argument("--model", help="model name (default: the TeacherConfig default)")
+    p.add_argument("--k", type=int, default=4, help="frames per query (pair and rlvlmf use 2)")
+    p.add_argument("--n", type=int, default=8, help="number of queries")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--image-size", type=int, default=300, help="side of the rendered frames (pixels)")
+    p.add_argument("--kind", choices=QUERY_KINDS, default="rank", help="rank (PL/BT-Kwise), pair (BT-Pairwise), rlvlmf")
+    p.add_argument(
+        "--sampling", choices=SAMPLINGS, default="uniform", help="frames per query: uniform or one per progress stratum"
+    )
+    p.add_argument("--episodes", type=int, default=4, help="episodes to render (first half scripted, rest random)")
+    p.add_argument("--stride", type=int, default=5, help="keep every stride-th frame")
+    p.add_argument("--max-steps", type=int, default=150, help="steps per episode")
+    p.add_argument("--camera", default=None, help="camera (default: the task camera)")
+    p.add_argument("--api-key-env", default=None, help="environment variable holding the API key")
+    p.add_argument("--detail", choices=IMAGE_DETAILS, default=None)
+    p.add_argument("--reasoning-effort", choices=REASONING_EFFORTS, default=None)
+    p.add_argument("--temperature", type=float, default=None)
+    p.add_argument("--max-output-tokens", type=int, default=None)
+    p.add_argument("--timeout", type=float, default=None, help="seconds per request")
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--rpm", type=float, default=None, help="requests per minute")
+    p.add_argument("--max-retries", type=int, default=None)
+    p.add_argument("--max-requests", type=int, default=None, help="spend cap: requests")
+    p.add_argument("--max-cost", type=float, default=None, help="spend cap: estimated USD")
+    p.add_argument("--prices-file", default=None)
+    p.add_argument("--prompts-file", default=None, help="YAML/JSON prompt overrides")
+    p.add_argument("--task-description", default=None)
+    p.add_argument("--no-structured", action="store_true", help="ask for free-text answers")
+    p.add_argument("--no-cache", action="store_true", help="do not read or write the response cache")
+    p.add_argument("--beta", type=float, default=None, help="sim: Plackett-Luce inverse temperature")
+    p.add_argument("--mistake-prob", type=float, default=None, help="sim: mistake probability")
+    p.add_argument("--skip-threshold", type=float, default=None, help="sim: skip threshold")
+    p.add_argument("--equal-threshold", type=float, default=None, help="sim: equal threshold")
+    p.set_defaults(func=func)
+    return p
+
+
+def _validate(args: argparse.Namespace) -> int:
+    k = 2 if args.kind in ("pair", "rlvlmf") else args.k
+    for name, value, low in (
+        ("--k", k, 2),
+        ("--n", args.n, 1),
+        ("--image-size", args.image_size, 16),
+        ("--episodes", args.episodes, 1),
+        ("--stride", args.stride, 1),
+        ("--max-steps", args.max_steps, 1),
+    ):
+        if value < low:
+            raise ConfigError(name, value, f"an integer >= {low}")
+    return k
+
+
+def func(args: argparse.Namespace) -> int:
+    """Run ``rankrl label``; returns the exit code."""
+    from rich.console import Console
+
+    from rankrl.buffer.frames import encode_jpeg
+    from rankrl.envs import resolve_task
+    from rankrl.teachers import Query, make_teacher
+    from rankrl.teachers.audit import true_ranking
+
+    console = Console()
+    k = _validate(args)
+    task = resolve_task(args.task)
+    env_config = EnvConfig(task=task, image_size=args.image_size)
+    if args.camera is not None:
+        env_config.camera = args.camera
+    tcfg = teacher_config_from_args(args)
+    validate(TrainConfig(preset="custom", env=env_config, teacher=tcfg))
+    out: Path = args.out
+    (out / "sheets").mkdir(parents=True, exist_ok=True)
+
+    teacher = make_teacher(tcfg, task, args.seed, out)  # first: a missing key fails before any rendering
+    try:
+        t0 = time.perf_counter()
+        pool = collect_frames(task, args.seed, env_config, args.episodes, args.stride, args.max_steps)
+        render_s = time.perf_counter() - t0
+        rng = np.random.default_rng(args.seed)
+        groups = sample_groups(pool, args.n, k, rng, args.sampling)
+        queries = [
+            Query(
+                query_id=f"label-{i:04d}",
+                kind=args.kind,
+                jpegs=[encode_jpeg(pool.frames[j], quality=tcfg.jpeg_quality) for j in g],
+                uids=[int(j) for j in g],
+                progress=[float(pool.progress[j]) for j in g],
+                task=task,
+            )
+            for i, g in enumerate(groups)
+        ]
+        t1 = time.perf_counter()
+        results = teacher.answer(queries)
+        answer_s = time.perf_counter() - t1
+        counters = teacher.counters()
+    finally:
+        teacher.close()
+
+    with open(out / "labels.jsonl", "w") as f:
+        for q, r, g in zip(queries, results, groups):
+            audit = r.audit or {}
+            row = {
+                "query_id": q.query_id,
+                "kind": q.kind,
+                "frame_ids": q.uids,
+                "frames": [
+                    {
+                        "id": int(j),
+                        "episode": int(pool.episode[j]),
+                        "step": int(pool.step[j]),
+                        "policy": pool.policy[j],
+                        "progress": float(pool.progress[j]),
+                    }
+                    for j in g
+                ],
+                "teacher_ranking": r.ranking if r.answered else None,
+                "tie": r.tie,
+                "reason": r.reason,
+                "abstained": r.abstained,
+                "discarded": r.discarded,
+                "true_ranking": true_ranking(q.progress),
+                "kendall_tau": audit.get("kendall_tau"),
+                "pairwise_accuracy": audit.get("pairwise_accuracy"),
+                "top1_accuracy": audit.get("top1_accuracy"),
+                "shown_order": r.shown_order,
+                "requests": r.requests,
+                "input_tokens": r.input_tokens,
+                "output_tokens": r.output_tokens,
+                "retries": r.retries,
+                "cost": r.cost,
+                "cached": r.cached,
+                "latency_s": r.latency_s,
+                "raw": r.raw,
+            }
+            f.write(json.dumps(row) + "\n")
+            tau = audit.get("kendall_tau")
+            title = f"{q.query_id}  tau={tau:.2f}" if tau is not None else f"{q.query_id}  {r.reason or 'no audit'}"
+            sheet = contact_sheet(
+                pool.frames[g],
+                q.progress,
+                r.ranking if r.answered else None,
+                true_ranking(q.progress),
+                title,
+                tile=min(200, args.image_size),
+            )
+            sheet.save(out / "sheets" / f"{q.query_id}.png")
+
+    summary = {
+        "task": task,
+        "teacher": tcfg.kind,
+        "model": tcfg.model if tcfg.kind == "openai" else None,
+        "base_url": tcfg.base_url,
+        "kind": args.kind,
+        "k": k,
+        "n": args.n,
+        "frames_rendered": len(pool),
+        "render_seconds": render_s,
+        "answer_seconds": answer_s,
+        **counters,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    console.print(summary_table(summary))
+    console.print(f"wrote {out / 'labels.jsonl'} and {len(queries)} contact sheets in {out / 'sheets'}")
+    if counters.get("budget_exhausted"):
+        console.print("[yellow]the spend cap was reached: later queries were not sent[/yellow]")
+    return 0
+
+
+def summary_table(summary: dict[str, Any]) -> "Any":
+    """A rich table of the label run's counters."""
+    from rich.table import Table
+
+    def fmt(v: Any) -> str:
+        if v is None:
+            return "-"
+        if isinstance(v, float):
+            return f"{v:.4f}"
+        return str(v)
+
+    table = Table(title=f"rankrl label: {summary['task']} ({summary['teacher']}, {summary['kind']}, K={summary['k']})")
+    table.add_column("counter")
+    table.add_column("value", justify="right")
+    rows = [
+        ("queries", summary["queries"]),
+        ("answered", summary["answered_queries"]),
+        ("ties", summary["tie_queries"]),
+        ("discarded", summary["discarded_queries"]),
+        ("abstained", summary["abstained_queries"]),
+        ("reasons", ", ".join(f"{k}={v}" for k, v in summary["reasons"].items()) or "-"),
+        ("requests", summary["teacher_requests"]),
+        ("cached", summary["cached_queries"]),
+        ("retries", summary["retries"]),
+        ("input tokens", summary["input_tokens"]),
+        ("output tokens", summary["output_tokens"]),
+        ("estimated cost (USD)", summary["estimated_cost"]),
+        ("mean latency (s)", summary["mean_latency_s"]),
+        ("Kendall tau", summary["label_kendall_tau"]),
+        ("pairwise accuracy", summary["label_pairwise_accuracy"]),
+        ("top-1 accuracy", summary["label_top1_accuracy"]),
+    ]
+    for name, value in rows:
+        table.add_row(name, fmt(value))
+    return table

@@ -1,0 +1,147 @@
+"""Simulated teacher: ranks frames by their ground-truth progress, with B-Pref-style noise for lists.
+
+Noise models, applied in this order (each off unless configured):
+
+1. **skip** (``skip_threshold``): abstain when no frame's progress exceeds the threshold.
+2. **equal** (``equal_threshold``): when two frames' progress differs by less than the
+   threshold, a pair query becomes a tie (label 0.5) and a list query (or an RL-VLM-F
+   query, whose -1 means "no preference") abstains, because a complete strict ranking
+   would be a guess.  For lists the test is on any two frames (adjacent in the true order).
+3. **rational** (``beta`` is None): sort by progress, best first; ties (equal up to the audit's
+   tolerance, 1e-6) are broken at random.  **stochastic** (``beta`` set): sample a ranking from Plackett-Luce with
+   scores ``beta * progress`` (Gumbel-max trick); ``beta = 0`` is uniformly random.
+4. **mistake** (``mistake_prob`` = epsilon): with probability epsilon corrupt the ranking
+   by swapping one uniformly chosen pair of neighbours in it (``corruption="swap"``), or by
+   reversing it (``corruption="reverse"``).  Both are B-Pref's label flip when K = 2; the
+   swap is the smallest change that makes the answer wrong, so the mistake rate is exactly
+   the rate of answers that differ from the noiseless one.  Ties are not corrupted.
+
+Randomness comes from a generator seeded by ``(seed, query_id)``: the same query gets the
+same answer in any order, batch or resumed run.  ``requests`` counts the calls a VLM would
+have needed (2 for RL-VLM-F), so a request cap behaves as with a VLM; tokens and cost stay 0.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from typing import Any, Optional
+
+import numpy as np
+
+from rankrl.config import ConfigError, TeacherConfig
+from rankrl.teachers.audit import PROGRESS_TOL
+from rankrl.teachers.base import Query, Teacher, TeacherResult
+
+CORRUPTIONS = ("swap", "reverse")
+
+
+def query_rng(seed: int, query_id: str) -> np.random.Generator:
+    """A generator that depends only on the teacher seed and the query id."""
+    digest = int.from_bytes(hashlib.sha256(query_id.encode()).digest()[:8], "little")
+    return np.random.default_rng([int(seed), digest])
+
+
+def rational_ranking(progress: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Best-first positions by progress; values equal up to ``PROGRESS_TOL`` are ties, broken at random."""
+    levels = np.round(progress / PROGRESS_TOL)
+    return np.lexsort((rng.random(progress.shape[0]), -levels))
+
+
+def plackett_luce_sample(progress: np.ndarray, beta: float, rng: np.random.Generator) -> np.ndarray:
+    """A ranking drawn from Plackett-Luce with scores ``beta * progress`` (Gumbel-max)."""
+    return np.argsort(-(beta * progress + rng.gumbel(size=progress.shape[0])), kind="stable")
+
+
+def corrupt(ranking: np.ndarray, corruption: str, rng: np.random.Generator) -> np.ndarray:
+    """A ranking that differs from ``ranking`` (see the module docstring)."""
+    out = ranking.copy()
+    if corruption == "reverse":
+        return out[::-1].copy()
+    i = int(rng.integers(0, out.shape[0] - 1))
+    out[[i, i + 1]] = out[[i + 1, i]]
+    return out
+
+
+class SimulatedTeacher(Teacher):
+    """Ground-truth progress plus composable noise; deterministic given its seed."""
+
+    name = "sim"
+
+    def __init__(self, config: TeacherConfig, seed: int, corruption: str = "swap"):
+        super().__init__()
+        if corruption not in CORRUPTIONS:
+            raise ConfigError("teacher.corruption", corruption, f"one of {list(CORRUPTIONS)}")
+        if config.beta is not None and config.beta < 0:
+            raise ConfigError("teacher.beta", config.beta, "None or a number >= 0")
+        if not 0.0 <= config.mistake_prob <= 1.0:
+            raise ConfigError("teacher.mistake_prob", config.mistake_prob, "a number in [0, 1]")
+        self.config = config
+        self.seed = int(seed)
+        self.corruption = corruption
+        self._requests_used = 0
+        self._exhausted = False
+
+    @property
+    def budget_exhausted(self) -> bool:
+        return self._exhausted
+
+    def _answer(self, queries: list[Query]) -> list[TeacherResult]:
+        return [self._answer_one(q) for q in queries]
+
+    def _answer_one(self, query: Query) -> TeacherResult:
+        start = time.perf_counter()
+        if query.progress is None:
+            raise ValueError(f"query {query.query_id}: the simulated teacher needs ground-truth progress")
+        calls = 2 if query.kind == "rlvlmf" else 1
+        cap = self.config.max_requests
+        if self._exhausted or (cap is not None and self._requests_used + calls > cap):
+            self._exhausted = True
+            return TeacherResult(query.query_id, abstained=True, reason="budget")
+        self._requests_used += calls
+        result = self._decide(query, query_rng(self.seed, query.query_id))
+        result.requests = calls
+        result.latency_s = time.perf_counter() - start
+        return result
+
+    def _decide(self, query: Query, rng: np.random.Generator) -> TeacherResult:
+        cfg = self.config
+        p = np.asarray(query.progress, dtype=np.float64)
+        if cfg.skip_threshold is not None and not np.any(p > cfg.skip_threshold):
+            return TeacherResult(query.query_id, abstained=True, reason="skip")
+        if cfg.equal_threshold is not None and np.min(np.diff(np.sort(p))) < cfg.equal_threshold:
+            if query.kind == "pair":
+                return TeacherResult(query.query_id, ranking=[0, 1], tie=True, reason="equal")
+            return TeacherResult(query.query_id, abstained=True, reason="equal")
+        if cfg.beta is None:
+            ranking = rational_ranking(p, rng)
+        else:
+            ranking = plackett_luce_sample(p, cfg.beta, rng)
+        mistake = cfg.mistake_prob > 0 and rng.random() < cfg.mistake_prob
+        if mistake:
+            ranking = corrupt(ranking, self.corruption, rng)
+        return TeacherResult(query.query_id, ranking=ranking.tolist(), raw="mistake" if mistake else None)
+
+    def state_dict(self) -> dict[str, Any]:
+        d = super().state_dict()
+        d.update(requests_used=self._requests_used, exhausted=self._exhausted)
+        return d
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        super().load_state_dict(d)
+        self._requests_used = int(d.get("requests_used", 0))
+        self._exhausted = bool(d.get("exhausted", False))
+
+
+def describe_noise(config: TeacherConfig) -> Optional[str]:
+    """A short human-readable summary of the active noise models (None when rational)."""
+    parts = []
+    if config.skip_threshold is not None:
+        parts.append(f"skip<={config.skip_threshold}")
+    if config.equal_threshold is not None:
+        parts.append(f"equal<{config.equal_threshold}")
+    if config.beta is not None:
+        parts.append(f"beta={config.beta}")
+    if config.mistake_prob:
+        parts.append(f"mistake={config.mistake_prob}")
+    return ", ".join(parts) or None

@@ -35,6 +35,7 @@ from rankrl.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoin
 from rankrl.config import TrainConfig, validate
 from rankrl.evaluation import EvalResult, evaluate, write_video
 from rankrl.runlog import RunLog
+from rankrl.teachers.base import summarize
 
 PHASES = ("env", "render", "teacher", "reward_train", "relabel", "sac", "eval", "checkpoint")
 EVAL_SEED_OFFSET = 1_000_003
@@ -76,36 +77,6 @@ class PhaseTimer:
         out = {p: round(self.current.get(p, 0.0), 4) for p in PHASES}
         self.current = defaultdict(float)
         return out
-
-
-class AuditTotals:
-    """Running means of the label audit (agreement of the teacher's answers with ground truth)."""
-
-    KEYS = ("kendall_tau", "pairwise_accuracy", "top1_accuracy")
-
-    def __init__(self) -> None:
-        self.sums = {k: 0.0 for k in self.KEYS}
-        self.count = 0
-
-    def add(self, audits: list[dict[str, float]]) -> dict[str, Optional[float]]:
-        batch = {k: [a[k] for a in audits if a.get(k) is not None] for k in self.KEYS}
-        for a in audits:
-            if a.get("kendall_tau") is None:
-                continue
-            self.count += 1
-            for k in self.KEYS:
-                self.sums[k] += float(a.get(k) or 0.0)
-        return {k: (float(np.mean(v)) if v else None) for k, v in batch.items()}
-
-    def means(self) -> dict[str, Optional[float]]:
-        return {k: (self.sums[k] / self.count if self.count else None) for k in self.KEYS}
-
-    def state_dict(self) -> dict[str, Any]:
-        return {"sums": dict(self.sums), "count": self.count}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.sums = dict(state["sums"])
-        self.count = int(state["count"])
 
 
 class Trainer:
@@ -164,7 +135,6 @@ class Trainer:
             self.dataset = PreferenceDataset()
             self.teacher = make_teacher(cfg.teacher, cfg.env.task, self.seed, self.run_dir)
         self.timer = PhaseTimer()
-        self.audit = AuditTotals()
         self.iteration = 0
         self.env_step = 0
         self.label_counts = {"stored": 0, "discarded": 0, "abstained": 0, "ties": 0}
@@ -265,7 +235,8 @@ class Trainer:
         )
         for key in self.label_counts:
             self.label_counts[key] += getattr(stats, key)
-        audit = self.audit.add([r.audit for r in results if r.audit])
+        batch = summarize(results)
+        audit = {k: batch[f"label_{k}"] for k in ("kendall_tau", "pairwise_accuracy", "top1_accuracy")}
         return {
             "queries": len(queries),
             "labels_stored": stats.stored,
@@ -273,6 +244,11 @@ class Trainer:
             "abstained": stats.abstained,
             "ties": stats.ties,
             "label_audit": audit,
+            "requests": batch["teacher_requests"],
+            "input_tokens": batch["input_tokens"],
+            "output_tokens": batch["output_tokens"],
+            "cost": batch["estimated_cost"],
+            "retries": batch["retries"],
             "budget_exhausted": self.teacher.budget_exhausted,
         }
 
@@ -363,7 +339,6 @@ class Trainer:
             "sac": self.sac.state_dict(),
             "entropy": self.entropy.state_dict(),
             "timer": dict(self.timer.total),
-            "audit": self.audit.state_dict(),
             "label_counts": dict(self.label_counts),
             "reward_fitted": self.reward_fitted,
             "reward_metrics": self.reward_metrics,
@@ -389,7 +364,6 @@ class Trainer:
         self.sac.load_state_dict(state["sac"])
         self.entropy.load_state_dict(state["entropy"])
         self.timer.total.update(state["timer"])
-        self.audit.load_state_dict(state["audit"])
         self.label_counts = dict(state["label_counts"])
         self.reward_fitted = state["reward_fitted"]
         self.reward_metrics = state["reward_metrics"]
@@ -455,7 +429,6 @@ class Trainer:
 
     def summary(self) -> dict[str, Any]:
         counters = self.teacher.counters() if self.teacher is not None else {}
-        audit = self.audit.means()
         ev = self.last_eval
         return {
             "status": "finished",
@@ -470,16 +443,16 @@ class Trainer:
             "final_mean_progress": ev.mean_final_progress if ev else None,
             "env_steps": self.env_step,
             "iterations": self.iteration,
-            "teacher_requests": counters.get("requests", 0),
+            "teacher_requests": counters.get("teacher_requests", 0),
             "input_tokens": counters.get("input_tokens", 0),
             "output_tokens": counters.get("output_tokens", 0),
-            "estimated_cost": counters.get("cost", 0.0),
+            "estimated_cost": counters.get("estimated_cost", 0.0),
             "discarded_queries": self.label_counts["discarded"],
             "abstained_queries": self.label_counts["abstained"],
             "labels": len(self.dataset) if self.dataset is not None else 0,
-            "label_kendall_tau": audit["kendall_tau"],
-            "label_pairwise_accuracy": audit["pairwise_accuracy"],
-            "label_top1_accuracy": audit["top1_accuracy"],
+            "label_kendall_tau": counters.get("label_kendall_tau"),
+            "label_pairwise_accuracy": counters.get("label_pairwise_accuracy"),
+            "label_top1_accuracy": counters.get("label_top1_accuracy"),
             "reward_kendall_tau": self.reward_metrics.get("reward_kendall_tau"),
             "budget_exhausted": bool(self.teacher.budget_exhausted) if self.teacher is not None else False,
             "teacher": counters,
@@ -508,7 +481,7 @@ class Trainer:
         if self.teacher is None:
             return {}
         c = self.teacher.counters()
-        return {"requests": c.get("requests", 0), "cost": c.get("cost", 0.0)}
+        return {"requests": c["teacher_requests"], "cost": c["estimated_cost"]}
 
     def close(self) -> None:
         self.log.close()

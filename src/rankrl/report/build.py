@@ -1,0 +1,279 @@
+"""Build the whole report: report.md, machine-readable CSVs, CSV + LaTeX tables, PNG figures.
+
+Layout of REPORT_DIR::
+
+    report.md              every table and figure, with the methods used
+    final_success.csv      task, method, k, m, seed, final_success, sampling (one row per run)
+    stats.csv              task, k, comparison, t, df, p, p_holm, family, n, mean_a, mean_b, mean_diff
+    runs.csv               every per-run number known (teacher usage, label quality, run_dir)
+    learning_curves.csv    task, method, k, m, seed, env_step, success_rate, sampling (when known)
+    tables/                primary_success, per_seed_<task>, paired_tests, aggregates,
+                           teacher_cost, label_quality, paper_comparison (.csv and .tex)
+    figures/               learning_curves, final_success, aggregates, performance_profile,
+                           teacher_cost, label_quality, paper_comparison (.png)
+
+Each section of report.md is one function below, in the order they appear.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+import pandas as pd
+
+from rankrl.report import plots
+from rankrl.report.compare import default_comparisons, parse_comparison, run_comparisons
+from rankrl.report.load import CURVE_COLUMNS, METRIC_COLUMNS, RESULT_COLUMNS, Results
+from rankrl.report.naming import add_labels, base_m, ordered_labels, ordered_tasks, task_title
+from rankrl.report.paper import compare_with_paper
+from rankrl.report.stats import performance_profile
+from rankrl.report.summaries import (
+    aggregates_table,
+    cost_table,
+    has_metric,
+    profile_groups,
+    quality_table,
+    scores_by_task,
+)
+from rankrl.report.tables import write_frame, write_per_seed, write_primary, write_stats
+
+PROFILE_TAUS = np.linspace(0.0, 1.0, 101)
+
+
+@dataclass
+class Report:
+    """What :func:`build_report` wrote."""
+
+    out: Path
+    files: list[Path] = field(default_factory=list)
+    figures: list[Path] = field(default_factory=list)
+    stats: Optional[pd.DataFrame] = None
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class _Context:
+    """What every section needs: the labelled runs, their order, where to write, what was written."""
+
+    results: Results
+    runs: pd.DataFrame
+    base: Optional[int]
+    labels: list[str]
+    tasks: list[str]
+    out: Path
+    report: Report
+    bootstrap_reps: int
+    seed: int
+
+    @property
+    def tables(self) -> Path:
+        return self.out / "tables"
+
+    def figure(self, name: str) -> Path:
+        return self.out / "figures" / f"{name}.png"
+
+    def missing(self, note: str) -> str:
+        self.report.notes.append(note)
+        return note + "\n"
+
+
+def _ordered(frame: pd.DataFrame) -> pd.DataFrame:
+    order = {t: i for i, t in enumerate(ordered_tasks(frame))}
+    sort_cols = ["task_order", "order", "seed"] + (["env_step"] if "env_step" in frame else [])
+    return (frame.assign(task_order=frame["task"].map(order)).sort_values(sort_cols)
+            .drop(columns=["task_order"]).reset_index(drop=True))
+
+
+def _csv_ints(frame: pd.DataFrame) -> pd.DataFrame:
+    out = frame.copy()
+    for column in ("k", "m", "seed"):
+        if column in out:
+            out[column] = out[column].astype("Int64")
+    return out
+
+
+def _pct(mean: float, sem: float) -> str:
+    return f"{100 * mean:.1f}" if np.isnan(sem) else f"{100 * mean:.1f} ± {100 * sem:.1f}"
+
+
+# --------------------------------------------------------------------------- sections
+
+
+def _header(ctx: _Context) -> str:
+    n_seeds = ctx.runs.groupby(["task", "label"]).size()
+    seeds = f"{n_seeds.min()}" if n_seeds.min() == n_seeds.max() else f"{n_seeds.min()}-{n_seeds.max()}"
+    lines = [
+        "# rankrl report\n",
+        f"Source: `{ctx.results.source}`. {len(ctx.runs)} finished runs, {len(ctx.tasks)} tasks, "
+        f"{len(ctx.labels)} configurations, {seeds} seeds per cell. Success is the fraction of the final "
+        "evaluation's episodes that the environment counts as successes, in percent.\n",
+    ]
+    if ctx.base is not None:
+        lines.append(f"Labels omit M where it is {ctx.base} (the most common M) and sampling where it is uniform.\n")
+    unfinished = ctx.results.unfinished
+    if unfinished:
+        shown = ", ".join(f"`{u}`" for u in unfinished[:10]) + (" ..." if len(unfinished) > 10 else "")
+        lines.append(f"{len(unfinished)} unfinished runs are not included: {shown}\n")
+    return "\n".join(lines)
+
+
+def _final_success(ctx: _Context) -> str:
+    ctx.report.figures.append(plots.final_success_bars(ctx.runs, ctx.labels, ctx.tasks, ctx.figure("final_success")))
+    return ("## Final success rate (mean ± SEM across seeds)\n\n" + write_primary(ctx.runs, ctx.tables)
+            + "\nBold: the best configuration of each task that learns its reward (Oracle, trained on the true "
+            "reward, is the reference).\n\n![final success](figures/final_success.png)\n")
+
+
+def _learning_curves(ctx: _Context) -> str:
+    text = "## Learning curves\n\n"
+    curves = ctx.results.curves
+    if curves is None or curves.empty:
+        return text + ctx.missing("No evaluation curves in this input (a final-success CSV without --curves-csv): "
+                                  "no learning-curve figure.")
+    curves = _ordered(add_labels(curves, ctx.base))
+    _csv_ints(curves[CURVE_COLUMNS + ["sampling"]]).to_csv(ctx.out / "learning_curves.csv", index=False)
+    ctx.report.files.append(ctx.out / "learning_curves.csv")
+    ctx.report.figures.append(plots.learning_curves(curves, ctx.labels, ordered_tasks(curves),
+                                                    ctx.figure("learning_curves")))
+    return text + ("Success rate of the deterministic evaluation against environment steps; lines are the mean "
+                   "across seeds, bands ± one SEM.\n\n![learning curves](figures/learning_curves.png)\n")
+
+
+def _paired_tests(ctx: _Context, stats: pd.DataFrame) -> str:
+    text = "## Paired t-tests\n\n"
+    if stats.empty:
+        return text + ctx.missing("No comparison had two or more matched seeds: no tests.")
+    return text + write_stats(stats, ctx.tables) + (
+        "\nTwo-sided paired t-tests (`scipy.stats.ttest_rel`) with the seed as the unit: runs of the two "
+        "configurations with the same seed form a pair, df = pairs − 1. p (Holm) is Holm's step-down adjustment "
+        "(`statsmodels.stats.multitest.multipletests(method='holm')`) within each family; the default family is "
+        "PL vs BT-Kwise at every K on every task, separately for each M and sampling. Δ mean is the first minus "
+        "the second configuration.\n")
+
+
+def _aggregates(ctx: _Context) -> str:
+    aggregates = aggregates_table(ctx.runs, ctx.bootstrap_reps, ctx.seed)
+    shown = aggregates.assign(**{
+        name: [f"{100 * p:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
+               for p, lo, hi in zip(aggregates[stat], aggregates[f"{stat}_low"], aggregates[f"{stat}_high"])]
+        for name, stat in (("IQM", "iqm"), ("Mean", "mean"))})
+    table = write_frame(shown, ctx.tables, "aggregates", "IQM and mean final success (%), 95% stratified bootstrap CIs",
+                        {"label": "", "tasks": "d", "runs": "d", "IQM": "", "Mean": ""}, raw=aggregates)
+    ctx.report.figures.append(plots.aggregate_intervals(aggregates, ctx.labels, ctx.figure("aggregates")))
+    profiles = {label: performance_profile(scores_by_task(ctx.runs, label), PROFILE_TAUS, ctx.bootstrap_reps, ctx.seed)
+                for label in ctx.labels}
+    ctx.report.figures.append(plots.performance_profiles(profiles, PROFILE_TAUS, ctx.labels,
+                                                         ctx.figure("performance_profile"), profile_groups(ctx.runs)))
+    return "## Aggregates across tasks\n\n" + table + (
+        f"\nIQM: the mean of the middle 50 % of all runs of all tasks (25 % trimmed mean). Intervals: stratified "
+        f"bootstrap with {ctx.bootstrap_reps} replicates (rliable's method: each task's runs are resampled with "
+        f"replacement independently), 95 % percentile intervals, seed {ctx.seed}.\n\n"
+        "![aggregates](figures/aggregates.png)\n\n![performance profile](figures/performance_profile.png)\n\n"
+        "Performance profile: the fraction of runs whose final success exceeds τ, averaged over tasks, with "
+        "stratified-bootstrap 95 % bands.\n")
+
+
+def _teacher_cost(ctx: _Context) -> str:
+    text = "## Teacher cost\n\n"
+    if not has_metric(ctx.runs, "teacher_requests"):
+        return text + ctx.missing("No teacher usage in this input: no cost table.")
+    cost = cost_table(ctx.runs)
+    shown = cost.copy()
+    for name, spec in (("requests", ",.0f"), ("input_tokens", ",.0f"), ("cost", ",.2f")):
+        shown[name] = [format(m, spec) if np.isnan(s) else f"{format(m, spec)} ± {format(s, spec)}"
+                       for m, s in zip(cost[name], cost[f"{name}_sem"])]
+    formats = {"label": "", "runs": "d", "requests": "", "input_tokens": "", "output_tokens": ",.0f", "cost": "",
+               "cost_total": ",.2f", "success_per_1k_requests": ".2f"}
+    table = write_frame(shown, ctx.tables, "teacher_cost", "Teacher usage per run", formats, raw=cost)
+    ctx.report.figures.append(plots.teacher_cost(cost, ctx.labels, ctx.figure("teacher_cost")))
+    return text + table + (
+        "\nPer run (mean ± SEM over runs): teacher requests, input and output tokens, estimated cost (USD, from the "
+        "price table the runs used); cost_total sums all runs; success per 1k requests is the mean final success "
+        "(fraction) per 1000 teacher requests.\n\n![teacher cost](figures/teacher_cost.png)\n")
+
+
+def _label_quality(ctx: _Context) -> str:
+    text = "## Label quality\n\n"
+    if not has_metric(ctx.runs, "label_pairwise_accuracy"):
+        return text + ctx.missing("No label audit in this input: no label-quality table.")
+    quality = quality_table(ctx.runs)
+    formats = {"label": "", "task": "", "n": "d", "label_pairwise_accuracy": ".3f",
+               "label_pairwise_accuracy_sem": ".3f", "label_kendall_tau": ".3f", "label_top1_accuracy": ".3f",
+               "reward_kendall_tau": ".3f"}
+    table = write_frame(quality, ctx.tables, "label_quality", "Teacher agreement with ground truth", formats)
+    ctx.report.figures.append(plots.label_quality(quality, ctx.labels, ordered_tasks(quality),
+                                                  ctx.figure("label_quality")))
+    return text + table + (
+        "\nAgreement of the teacher's labels with the ground-truth progress order, averaged over a run's audited "
+        "queries and then over seeds: pairwise accuracy (fraction of implied pairs ordered correctly), Kendall's τ, "
+        "top-1 accuracy; reward τ is the learned reward's rank correlation with progress on held-out frames.\n\n"
+        "![label quality](figures/label_quality.png)\n")
+
+
+def _paper_comparison(ctx: _Context) -> str:
+    text = "## Comparison with the paper\n\n"
+    table = compare_with_paper(ctx.runs)
+    if table.empty:
+        return text + "No task and configuration of this input appears in the paper's tables.\n"
+    shown = table.assign(
+        task=table["task"].map(task_title),
+        ours=[_pct(m, s) for m, s in zip(table["ours_mean"], table["ours_sem"])],
+        paper=[_pct(m, s) for m, s in zip(table["paper_mean"], table["paper_sem"])],
+        difference_pp=100 * table["difference"],
+    )
+    formats = {"label": "", "task": "", "ours_n": "d", "ours": "", "paper_n": "d", "paper": "", "difference_pp": "+.1f"}
+    md = write_frame(shown, ctx.tables, "paper_comparison", "Final success (%): this report and the paper", formats,
+                     raw=table)
+    ctx.report.figures.append(plots.paper_comparison(table, ctx.figure("paper_comparison"), ctx.labels))
+    return text + md + ("\nThe paper's numbers are its appendix per-seed tables (`rankrl/data/paper_results.csv`)."
+                        "\n\n![paper comparison](figures/paper_comparison.png)\n")
+
+
+def _appendix(ctx: _Context) -> str:
+    parts = ["## Appendix: final success by seed\n"]
+    for task, table in write_per_seed(ctx.runs, ctx.tables).items():
+        parts.append(f"### {task_title(task)}\n\n{table}")
+    return "\n".join(parts)
+
+
+# --------------------------------------------------------------------------- entry point
+
+
+def build_report(
+    results: Results,
+    out: str | Path,
+    *,
+    compare: Sequence[str] = (),
+    paper: bool = True,
+    bootstrap_reps: int = 2000,
+    seed: int = 0,
+) -> Report:
+    """Write the report for ``results`` into ``out``; ``compare`` adds paired tests ("KEY vs KEY [@family]")."""
+    out = Path(out)
+    for directory in (out, out / "tables", out / "figures"):
+        directory.mkdir(parents=True, exist_ok=True)
+    base = base_m(results.runs)
+    runs = _ordered(add_labels(results.runs, base))
+    comparisons = default_comparisons(runs, base) + [parse_comparison(text, base) for text in compare]
+    report = Report(out)
+    ctx = _Context(results, runs, base, ordered_labels(runs), ordered_tasks(runs), out, report, bootstrap_reps, seed)
+
+    _csv_ints(runs[RESULT_COLUMNS + ["sampling"]]).to_csv(out / "final_success.csv", index=False)
+    extra = [c for c in METRIC_COLUMNS + ["run_dir"] if c in runs]
+    _csv_ints(runs[RESULT_COLUMNS + ["sampling", "label"] + extra]).to_csv(out / "runs.csv", index=False)
+    report.stats = run_comparisons(runs, comparisons, base)
+    report.stats.to_csv(out / "stats.csv", index=False)
+    report.files += [out / "final_success.csv", out / "runs.csv", out / "stats.csv"]
+
+    sections = [_header(ctx), _final_success(ctx), _learning_curves(ctx), _paired_tests(ctx, report.stats),
+                _aggregates(ctx), _teacher_cost(ctx), _label_quality(ctx)]
+    if paper:
+        sections.append(_paper_comparison(ctx))
+    sections.append(_appendix(ctx))
+    (out / "report.md").write_text("\n".join(sections))
+    report.files.append(out / "report.md")
+    report.files += sorted((out / "tables").iterdir())
+    return report

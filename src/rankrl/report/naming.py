@@ -1,0 +1,85 @@
+"""Display names and the paper's ordering of methods, configurations and tasks."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import pandas as pd
+
+from rankrl.sweep.spec import LISTWISE, QUERYLESS
+
+METHOD_NAMES = {
+    "pl": "PL",
+    "bt-kwise": "BT-Kwise",
+    "bt-pairwise": "BT-Pairwise",
+    "rl-vlm-f": "RL-VLM-F",
+    "oracle": "Oracle",
+}
+METHOD_ORDER = tuple(METHOD_NAMES)
+TASK_ORDER = ("drawer-open", "door-close", "button-press")
+"""The paper's tasks first, in the paper's order; other tasks follow alphabetically."""
+
+
+def task_title(task: str) -> str:
+    """``drawer-open`` -> ``Drawer Open``."""
+    return " ".join(word.capitalize() for word in task.split("-"))
+
+
+def task_sort_key(task: str) -> tuple[int, str]:
+    return (TASK_ORDER.index(task) if task in TASK_ORDER else len(TASK_ORDER), task)
+
+
+def config_label(method: str, k: Optional[int], m: Optional[int], sampling: str, base_m: Optional[int]) -> str:
+    """``PL (K=4)``, ``BT-Pairwise``, ``Oracle``; M and sampling are shown only where they differ
+    from the report's base M (the most common one) and from uniform sampling: ``PL (K=3, M=1)``."""
+    parts = []
+    if method in LISTWISE and k is not None:
+        parts.append(f"K={k}")
+    if method not in QUERYLESS:
+        if m is not None and m != base_m:
+            parts.append(f"M={m}")
+        if sampling != "uniform":
+            parts.append(sampling)
+    name = METHOD_NAMES[method]
+    return f"{name} ({', '.join(parts)})" if parts else name
+
+
+def config_sort_key(method: str, k: Optional[int], m: Optional[int], sampling: str, base: Optional[int]) -> tuple:
+    """Paper order: the main configurations (base M, uniform sampling) first -- PL by K, BT-Kwise by K,
+    BT-Pairwise, RL-VLM-F, Oracle -- then the variants (other M or sampling) in the same order."""
+    variant = method not in QUERYLESS and (m != base or sampling != "uniform")
+    return (variant, METHOD_ORDER.index(method), k or 0, m or 0, sampling != "uniform", sampling)
+
+
+def base_m(results: pd.DataFrame) -> Optional[int]:
+    """The most common M among runs that ask a teacher (ties: the larger M)."""
+    ms = results.loc[~results["method"].isin(QUERYLESS), "m"].dropna()
+    if ms.empty:
+        return None
+    counts = ms.astype(int).value_counts()
+    best = counts.max()
+    return int(max(m for m, c in counts.items() if c == best))
+
+
+def add_labels(results: pd.DataFrame, base: Optional[int] = None) -> pd.DataFrame:
+    """Add ``label`` and ``order`` columns (one label per configuration, sortable in paper order)."""
+    base = base_m(results) if base is None else base
+    out = results.copy()
+    rows = list(zip(out["method"], out["k"], out["m"], out["sampling"]))
+    out["label"] = [config_label(me, _int(k), _int(m), s, base) for me, k, m, s in rows]
+    out["order"] = [config_sort_key(me, _int(k), _int(m), s, base) for me, k, m, s in rows]
+    return out
+
+
+def _int(value: object) -> Optional[int]:
+    return None if value is None or pd.isna(value) else int(value)  # type: ignore[arg-type]
+
+
+def ordered_labels(results: pd.DataFrame) -> list[str]:
+    """Labels of ``results`` (with ``label``/``order`` columns) in paper order."""
+    pairs = {label: order for label, order in zip(results["label"], results["order"])}
+    return sorted(pairs, key=lambda label: pairs[label])
+
+
+def ordered_tasks(results: pd.DataFrame) -> list[str]:
+    return sorted(results["task"].unique(), key=task_sort_key)

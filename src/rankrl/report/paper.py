@@ -1,0 +1,50 @@
+"""The paper's published per-seed final success rates (``rankrl/data/paper_results.csv``) and a
+side-by-side comparison with ours.
+
+The data file transcribes the paper's appendix tables: the per-seed tables of the
+three tasks (M = 4), the M = 1 ablation on Drawer Open, and the state-diverse
+sampling tables (PL, K = 3).  Success is a fraction of the 20 evaluation episodes.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+
+import pandas as pd
+
+from rankrl.report.load import read_results_csv
+from rankrl.report.naming import task_sort_key
+from rankrl.report.stats import mean_sem
+
+
+def paper_results_path() -> str:
+    return str(resources.files("rankrl") / "data" / "paper_results.csv")
+
+
+def paper_results() -> pd.DataFrame:
+    """The paper's runs in the normalised form of :func:`rankrl.report.load.read_results_csv`."""
+    return read_results_csv(paper_results_path())
+
+
+def compare_with_paper(runs: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Mean ± SEM of ours and the paper's for every (task, configuration) both have; empty if none."""
+    paper = paper_results() if paper is None else paper
+    rows = []
+    ours_groups = runs.groupby(["task", "key"], sort=False)
+    theirs = {key: group["final_success"].to_numpy() for key, group in paper.groupby(["task", "key"])}
+    for (task, key), group in ours_groups:
+        if (task, key) not in theirs:
+            continue
+        ours_mean, ours_sem = mean_sem(group["final_success"].to_numpy())
+        paper_mean, paper_sem = mean_sem(theirs[(task, key)])
+        rows.append({"task": task, "label": group["label"].iloc[0], "key": key, "order": group["order"].iloc[0],
+                     "ours_n": len(group), "ours_mean": ours_mean, "ours_sem": ours_sem,
+                     "paper_n": len(theirs[(task, key)]), "paper_mean": paper_mean, "paper_sem": paper_sem,
+                     "difference": ours_mean - paper_mean})
+    columns = ["task", "label", "key", "ours_n", "ours_mean", "ours_sem", "paper_n", "paper_mean", "paper_sem",
+               "difference"]
+    if not rows:
+        return pd.DataFrame(columns=columns)
+    table = pd.DataFrame(rows)
+    table["task_order"] = table["task"].map(task_sort_key)
+    return table.sort_values(["task_order", "order"]).reset_index(drop=True)[columns]

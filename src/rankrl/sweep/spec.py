@@ -1,0 +1,328 @@
+"""Sweep files: a YAML grid of runs -> a validated list of :class:`RunSpec`.
+
+A sweep file names a base preset, dotted overrides applied to every run, and
+one or more grid blocks (tasks x methods x K x M x sampling x seeds).  Each
+method entry may carry its own K, M and sampling lists; methods without K
+(BT-Pairwise, RL-VLM-F, Oracle) ignore the K axis, and Oracle ignores M and
+sampling too, so the grid never holds two runs that would train the same thing.
+
+Every run gets a stable id, ``<task>/<config key>/seed<seed>``, e.g.
+``drawer-open/pl-k4-m4/seed0``; its directory is that id under the sweep's
+output directory.  The format is documented in ``docs/sweeps.md``.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+import yaml
+
+from rankrl.config import (
+    METHODS,
+    PRESETS,
+    SAMPLINGS,
+    ConfigError,
+    TrainConfig,
+    apply_overrides,
+    get_preset,
+    validate,
+)
+
+LISTWISE = ("pl", "bt-kwise")
+"""Methods that rank K frames per query (and so have a K axis)."""
+QUERYLESS = ("oracle",)
+"""Methods that never ask a teacher (no M, no sampling)."""
+
+TOP_KEYS = ("name", "description", "preset", "out", "overrides", "grid", "resources", "max_retries")
+GRID_KEYS = ("tasks", "methods", "k", "m", "sampling", "seeds")
+METHOD_KEYS = ("method", "k", "m", "sampling")
+RESOURCE_KEYS = ("num_cpus", "num_gpus")
+AXIS_FIELDS = ("env.task", "loop.method", "loop.k", "loop.m", "loop.sampling", "loop.seed", "log.out")
+"""Fields the grid owns; overrides may not set them."""
+
+
+def short_task(name: str) -> str:
+    """``drawer-open-v3`` -> ``drawer-open``; other names unchanged."""
+    return re.sub(r"-v\d+$", "", name)
+
+
+def config_key(method: str, k: Optional[int], m: Optional[int], sampling: str = "uniform") -> str:
+    """The configuration part of a run id: ``pl-k4-m4``, ``bt-pairwise-m4``, ``oracle``, ``pl-k3-m1-state-diverse``."""
+    parts = [method]
+    if method in LISTWISE and k is not None:
+        parts.append(f"k{k}")
+    if method not in QUERYLESS:
+        if m is not None:
+            parts.append(f"m{m}")
+        if sampling != "uniform":
+            parts.append(sampling)
+    return "-".join(parts)
+
+
+def parse_config_key(key: str) -> tuple[str, Optional[int], Optional[int], str]:
+    """Inverse of :func:`config_key`: ``"pl-k3-m1-state-diverse"`` -> ``("pl", 3, 1, "state-diverse")``."""
+    method = next((m for m in sorted(METHODS, key=len, reverse=True) if key == m or key.startswith(m + "-")), None)
+    if method is None:
+        raise ConfigError("configuration", key, f"a key starting with one of {list(METHODS)}, e.g. 'pl-k4-m4'")
+    rest = key[len(method) + 1 :]
+    k = m = None
+    sampling = "uniform"
+    match = re.fullmatch(r"(?:k(\d+))?-?(?:m(\d+))?-?(.*)", rest)
+    if match is None:  # pragma: no cover - the pattern matches every string
+        raise ConfigError("configuration", key, "method[-kK][-mM][-sampling]")
+    k_text, m_text, sampling_text = match.groups()
+    if k_text is not None:
+        if method not in LISTWISE:
+            raise ConfigError("configuration", key, f"K only for the listwise methods {list(LISTWISE)}")
+        k = int(k_text)
+    if m_text is not None:
+        m = int(m_text)
+    if sampling_text:
+        if sampling_text not in SAMPLINGS:
+            raise ConfigError("configuration", key, f"a sampling suffix from {list(SAMPLINGS)}")
+        sampling = sampling_text
+    if method in QUERYLESS and (m is not None or sampling != "uniform"):
+        raise ConfigError("configuration", key, "'oracle' with no K, M or sampling")
+    return method, k, m, sampling
+
+
+@dataclass(frozen=True)
+class Resources:
+    """What one run asks of a Ray cluster (fractional GPUs let several runs share a card)."""
+
+    num_cpus: float = 1.0
+    num_gpus: float = 0.0
+
+
+@dataclass
+class RunSpec:
+    """One run of a sweep: its grid coordinates and its full configuration."""
+
+    run_id: str
+    task: str
+    method: str
+    k: Optional[int]
+    m: Optional[int]
+    sampling: str
+    seed: int
+    config: TrainConfig
+
+    @property
+    def key(self) -> str:
+        return config_key(self.method, self.k, self.m, self.sampling)
+
+    def run_dir(self, root: Path) -> Path:
+        return Path(root) / self.run_id
+
+    def config_for(self, root: Path) -> TrainConfig:
+        """The configuration with ``log.out`` pointing at this run's directory under ``root``."""
+        cfg = copy.deepcopy(self.config)
+        cfg.log.out = str(self.run_dir(root).resolve())
+        return cfg
+
+
+@dataclass
+class SweepSpec:
+    """A parsed, validated sweep file."""
+
+    name: str
+    preset: str
+    overrides: dict[str, Any]
+    runs: list[RunSpec]
+    out: Optional[str] = None
+    description: str = ""
+    resources: Resources = field(default_factory=Resources)
+    max_retries: int = 1
+    source: Optional[Path] = None
+
+    def default_out(self) -> Path:
+        """Output directory: the file's ``out`` (relative to the working directory) or ``runs/<name>``."""
+        return Path(self.out) if self.out else Path("runs") / self.name
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def _as_list(value: Any, where: str) -> list[Any]:
+    if isinstance(value, list):
+        if not value:
+            raise ConfigError(where, value, "a non-empty list")
+        return value
+    return [value]
+
+
+def _check_keys(mapping: Any, allowed: tuple[str, ...], where: str) -> dict[str, Any]:
+    if not isinstance(mapping, dict):
+        raise ConfigError(where, mapping, f"a mapping with keys from {list(allowed)}")
+    for key in mapping:
+        if key not in allowed:
+            raise ConfigError(f"{where}.{key}" if where else str(key), mapping[key], f"a key from {list(allowed)}")
+    return mapping
+
+
+def _ints(value: Any, where: str, lower: int) -> list[int]:
+    items = _as_list(value, where)
+    for i, item in enumerate(items):
+        if isinstance(item, bool) or not isinstance(item, int) or item < lower:
+            raise ConfigError(f"{where}[{i}]", item, f"an integer >= {lower}")
+    return items
+
+
+def _choices(value: Any, where: str, valid: tuple[str, ...]) -> list[str]:
+    items = _as_list(value, where)
+    for i, item in enumerate(items):
+        if item not in valid:
+            raise ConfigError(f"{where}[{i}]", item, f"one of {list(valid)}")
+    return items
+
+
+def _tasks(value: Any, where: str) -> list[str]:
+    from rankrl.envs.tasks import resolve_task
+
+    items = _as_list(value, where)
+    for i, item in enumerate(items):
+        if not isinstance(item, str):
+            raise ConfigError(f"{where}[{i}]", item, "a task name such as 'drawer-open'")
+        try:
+            resolve_task(item)
+        except ConfigError as err:
+            raise ConfigError(f"{where}[{i}]", item, err.expected) from None
+    return [short_task(t) for t in items]
+
+
+def _method_entries(value: Any, where: str, block: dict[str, Any]) -> list[tuple[str, list, list, list]]:
+    """Each entry -> (method, K list, M list, sampling list), with the block's axes as defaults."""
+    entries = []
+    for i, raw in enumerate(_as_list(value, where)):
+        here = f"{where}[{i}]"
+        entry = {"method": raw} if isinstance(raw, str) else _check_keys(raw, METHOD_KEYS, here)
+        if "method" not in entry:
+            raise ConfigError(f"{here}.method", None, f"one of {list(METHODS)}")
+        method = entry["method"]
+        if method not in METHODS:
+            raise ConfigError(f"{here}.method", method, f"one of {list(METHODS)}")
+        ks = _ints(entry.get("k", block["k"]), f"{here}.k", 2)
+        ms = _ints(entry.get("m", block["m"]), f"{here}.m", 1)
+        samplings = _choices(entry.get("sampling", block["sampling"]), f"{here}.sampling", SAMPLINGS)
+        if method not in LISTWISE:
+            if "k" in entry:
+                raise ConfigError(f"{here}.k", entry["k"], f"no K: only {list(LISTWISE)} rank K frames")
+            ks = [None]
+        if method in QUERYLESS:
+            ms, samplings = [None], ["uniform"]
+        entries.append((method, ks, ms, samplings))
+    return entries
+
+
+def _overrides(value: Any, where: str) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigError(where, value, "a mapping of dotted fields to values, e.g. {'loop.total_steps': 1000}")
+    for key in value:
+        if key in AXIS_FIELDS:
+            raise ConfigError(f"{where}.{key}", value[key], f"not an override: the grid sets {list(AXIS_FIELDS)}")
+    return dict(value)
+
+
+def _resources(value: Any) -> Resources:
+    if value is None:
+        return Resources()
+    _check_keys(value, RESOURCE_KEYS, "resources")
+    cpus = value.get("num_cpus", 1.0)
+    gpus = value.get("num_gpus", 0.0)
+    if isinstance(cpus, bool) or not isinstance(cpus, (int, float)) or cpus <= 0:
+        raise ConfigError("resources.num_cpus", cpus, "a number > 0")
+    if isinstance(gpus, bool) or not isinstance(gpus, (int, float)) or gpus < 0:
+        raise ConfigError("resources.num_gpus", gpus, "a number >= 0 (fractions share a GPU)")
+    return Resources(float(cpus), float(gpus))
+
+
+def build_config(base: TrainConfig, task: str, method: str, k: Optional[int], m: Optional[int],
+                 sampling: str, seed: int) -> TrainConfig:
+    """The base configuration with one grid point applied and validated."""
+    axes: dict[str, Any] = {"env.task": task, "loop.method": method, "loop.seed": seed}
+    if k is not None:
+        axes["loop.k"] = k
+    if m is not None:
+        axes["loop.m"] = m
+    if method not in QUERYLESS:
+        axes["loop.sampling"] = sampling
+    return validate(apply_overrides(base, axes))
+
+
+def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dict[str, Any]] = None,
+                source: Optional[Path] = None) -> SweepSpec:
+    """Validate a sweep mapping (as loaded from YAML) and expand its grid into runs.
+
+    ``extra_overrides`` (e.g. from ``--set`` and ``--steps``) apply after the file's own overrides.
+    Raises :class:`ConfigError` naming the offending key or value and the valid choices.
+    """
+    data = _check_keys(data, TOP_KEYS, "")
+    preset = data.get("preset", "paper")
+    if preset not in PRESETS:
+        raise ConfigError("preset", preset, f"one of {sorted(PRESETS)}")
+    overrides = _overrides(data.get("overrides"), "overrides")
+    overrides.update(_overrides(extra_overrides, "--set"))
+    quiet = apply_overrides(get_preset(preset), {"log.progress_bar": False})  # the sweep shows its own progress
+    base = apply_overrides(quiet, overrides)
+    max_retries = data.get("max_retries", 1)
+    if isinstance(max_retries, bool) or not isinstance(max_retries, int) or max_retries < 0:
+        raise ConfigError("max_retries", max_retries, "an integer >= 0")
+    out = data.get("out")
+    if out is not None and not isinstance(out, str):
+        raise ConfigError("out", out, "a directory path")
+
+    if "grid" not in data:
+        raise ConfigError("grid", None, f"a mapping (or list of mappings) with keys {list(GRID_KEYS)}")
+    blocks = data["grid"] if isinstance(data["grid"], list) else [data["grid"]]
+    runs: dict[str, RunSpec] = {}
+    for b, raw_block in enumerate(blocks):
+        where = "grid" if len(blocks) == 1 and not isinstance(data["grid"], list) else f"grid[{b}]"
+        block = dict(_check_keys(raw_block, GRID_KEYS, where))
+        for required in ("tasks", "methods", "seeds"):
+            if required not in block:
+                raise ConfigError(f"{where}.{required}", None, "a non-empty list")
+        block.setdefault("k", base.loop.k)
+        block.setdefault("m", base.loop.m)
+        block.setdefault("sampling", base.loop.sampling)
+        tasks = _tasks(block["tasks"], f"{where}.tasks")
+        seeds = _ints(block["seeds"], f"{where}.seeds", 0)
+        methods = _method_entries(block["methods"], f"{where}.methods", block)
+        for task, (method, ks, ms, samplings) in itertools.product(tasks, methods):
+            for k, m, sampling, seed in itertools.product(ks, ms, samplings, seeds):
+                run_id = f"{task}/{config_key(method, k, m, sampling)}/seed{seed}"
+                if run_id not in runs:  # e.g. Oracle, the same for every M and sampling
+                    cfg = build_config(base, task, method, k, m, sampling, seed)
+                    runs[run_id] = RunSpec(run_id, task, method, k, m, sampling, seed, cfg)
+    return SweepSpec(
+        name=str(data.get("name", name)),
+        preset=preset,
+        overrides=overrides,
+        runs=list(runs.values()),
+        out=out,
+        description=str(data.get("description", "")),
+        resources=_resources(data.get("resources")),
+        max_retries=max_retries,
+        source=source,
+    )
+
+
+def load_sweep(path: str | Path, extra_overrides: Optional[dict[str, Any]] = None) -> SweepSpec:
+    """Read and validate a sweep file; errors name the file and the bad key or value."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("sweep file", str(path), "an existing YAML file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ConfigError("sweep file", str(path), f"valid YAML ({err})") from None
+    try:
+        return parse_sweep(data, name=path.stem, extra_overrides=extra_overrides, source=path)
+    except ConfigError as err:
+        raise ConfigError(f"{path.name}: {err.field_name}", err.value, err.expected) from None

@@ -1,0 +1,237 @@
+"""The report from fabricated run directories with known numbers: tables, tests, figures, CLI."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import report_hand as hand
+from PIL import Image
+from report_runs import write_run
+
+from rankrl.cli import main
+from rankrl.config import ConfigError
+from rankrl.report import build_report, load_csv, load_run_dirs
+
+TASKS = ("drawer-open", "door-close")
+SEEDS = (0, 1, 2, 3)
+# (method, K) -> task -> final success per seed
+FINAL = {
+    ("pl", 3): {"drawer-open": [0.80, 0.60, 0.95, 0.40], "door-close": [0.10, 0.35, 0.50, 0.20]},
+    ("bt-kwise", 3): {"drawer-open": [0.70, 0.65, 0.85, 0.20], "door-close": [0.05, 0.40, 0.30, 0.00]},
+    ("pl", 4): {"drawer-open": [0.90, 0.85, 1.00, 0.75], "door-close": [0.60, 0.25, 0.45, 0.55]},
+    ("bt-kwise", 4): {"drawer-open": [0.60, 0.90, 0.70, 0.50], "door-close": [0.55, 0.35, 0.15, 0.60]},
+    ("bt-pairwise", None): {"drawer-open": [0.50, 0.75, 0.65, 0.55], "door-close": [0.20, 0.10, 0.40, 0.05]},
+    ("oracle", None): {"drawer-open": [1.00, 0.95, 1.00, 0.90], "door-close": [1.00, 1.00, 0.95, 1.00]},
+}
+REQUESTS = {"pl": 100, "bt-kwise": 100, "bt-pairwise": 100, "oracle": 0}
+FIGURES = ("final_success", "learning_curves", "aggregates", "performance_profile", "teacher_cost", "label_quality")
+
+
+def label(method: str, k) -> str:
+    return {"pl": f"PL (K={k})", "bt-kwise": f"BT-Kwise (K={k})", "bt-pairwise": "BT-Pairwise", "oracle": "Oracle"}[method]
+
+
+def fabricate(root: Path) -> Path:
+    for (method, k), per_task in FINAL.items():
+        for task, values in per_task.items():
+            for seed, value in zip(SEEDS, values):
+                write_run(root, task, method, seed, value, k=k or 4,
+                          curve=[(5000, value / 4), (10000, value / 2), (15000, value)],
+                          requests=REQUESTS[method] * (k or 2), input_tokens=1000 * seed, cost=0.01 * (seed + 1),
+                          pairwise_accuracy=None if method == "oracle" else 0.5 + 0.1 * seed)
+    write_run(root, "drawer-open", "pl", 9, 0.0, k=3, finished=False)  # unfinished: listed, not counted
+    return root
+
+
+@pytest.fixture(scope="module")
+def shared_runs(tmp_path_factory) -> Path:
+    return fabricate(tmp_path_factory.mktemp("shared") / "runs")
+
+
+@pytest.fixture
+def runs_dir(tmp_path) -> Path:
+    """A private copy, for tests that add runs."""
+    return fabricate(tmp_path / "runs")
+
+
+@pytest.fixture(scope="module")
+def report(shared_runs: Path, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report") / "report"
+    return out, build_report(load_run_dirs(shared_runs), out, bootstrap_reps=300)
+
+
+def test_final_success_csv_holds_every_finished_run(report):
+    out, _ = report
+    final = pd.read_csv(out / "final_success.csv")
+    assert list(final.columns)[:6] == ["task", "method", "k", "m", "seed", "final_success"]
+    got = {(r.task, r.method, None if pd.isna(r.k) else int(r.k), int(r.seed)): r.final_success
+           for r in final.itertuples()}
+    expected = {(task, method, k, seed): v for (method, k), per_task in FINAL.items()
+                for task, values in per_task.items() for seed, v in zip(SEEDS, values)}
+    assert got.keys() == expected.keys()
+    for key, value in expected.items():
+        assert got[key] == pytest.approx(value)
+    assert final.loc[final["method"] == "oracle", "m"].isna().all()  # Oracle has no M
+    assert final.loc[final["method"] == "bt-pairwise", "k"].isna().all()  # nor do pairs have a K
+
+
+def test_primary_table_is_mean_and_sem_by_hand(report):
+    out, _ = report
+    table = pd.read_csv(out / "tables" / "primary_success.csv")
+    assert len(table) == len(FINAL) * len(TASKS)
+    for (method, k), per_task in FINAL.items():
+        for task, values in per_task.items():
+            row = table[(table["task"] == task) & (table["label"] == label(method, k))].iloc[0]
+            assert row["n"] == len(values)
+            assert row["mean"] == pytest.approx(hand.mean(values))
+            assert row["sem"] == pytest.approx(hand.sem(values))
+    tex = (out / "tables" / "primary_success.tex").read_text()
+    values = FINAL[("pl", 4)]["drawer-open"]
+    assert f"${100 * hand.mean(values):.1f} \\pm {100 * hand.sem(values):.1f}$" in tex or \
+        f"$\\mathbf{{{100 * hand.mean(values):.1f} \\pm {100 * hand.sem(values):.1f}}}$" in tex
+    md = (out / "report.md").read_text()
+    assert f"{100 * hand.mean(values):.1f} ± {100 * hand.sem(values):.1f}" in md
+
+
+def test_paired_tests_and_holm_by_hand(report):
+    out, built = report
+    stats = pd.read_csv(out / "stats.csv")
+    assert list(stats.columns)[:7] == ["task", "k", "comparison", "t", "df", "p", "p_holm"]
+    family = stats[stats["family"] == "PL vs BT-Kwise"]
+    assert len(family) == 4  # 2 tasks x K in {3, 4}
+    expected_p = []
+    for row in family.itertuples():
+        a, b = FINAL[("pl", row.k)][row.task], FINAL[("bt-kwise", row.k)][row.task]
+        t, df, p = hand.paired_t(a, b)
+        assert row.comparison == f"PL (K={row.k}) vs BT-Kwise (K={row.k})"
+        assert row.t == pytest.approx(t) and row.df == df and row.p == pytest.approx(p)
+        expected_p.append(p)
+    np.testing.assert_allclose(family["p_holm"].to_numpy(), hand.holm(expected_p))
+    assert built.stats is not None and len(built.stats) == 4
+
+
+def test_custom_comparison_is_its_own_holm_family(shared_runs, tmp_path):
+    out = tmp_path / "custom"
+    build_report(load_run_dirs(shared_runs), out, compare=["pl-k4 vs bt-pairwise", "pl-k3 vs bt-pairwise @ablation"],
+                 bootstrap_reps=200)
+    stats = pd.read_csv(out / "stats.csv")
+    custom = stats[stats["family"] == "custom"]
+    assert set(custom["comparison"]) == {"PL (K=4) vs BT-Pairwise"} and len(custom) == 2
+    p = []
+    for row in custom.itertuples():
+        t, _, pv = hand.paired_t(FINAL[("pl", 4)][row.task], FINAL[("bt-pairwise", None)][row.task])
+        assert row.t == pytest.approx(t)
+        p.append(pv)
+    np.testing.assert_allclose(custom["p_holm"].to_numpy(), hand.holm(p))
+    assert (stats["family"] == "ablation").sum() == 2
+    assert (stats[stats["family"] == "PL vs BT-Kwise"]["p_holm"].notna()).all()
+
+
+def test_every_figure_is_written_and_not_blank(report):
+    out, built = report
+    for name in FIGURES:
+        path = out / "figures" / f"{name}.png"
+        assert path.exists() and path.stat().st_size > 5000, name
+        pixels = np.asarray(Image.open(path).convert("RGB"))
+        assert pixels.shape[0] > 200 and pixels.shape[1] > 200
+        inked = (pixels < 245).any(axis=2).mean()  # fraction of pixels that are not (near) white
+        assert 0.02 < inked < 0.9, f"{name} looks blank"
+        assert f"figures/{name}.png" in (out / "report.md").read_text()
+    assert {p.name for p in built.figures} >= {f"{n}.png" for n in FIGURES}
+
+
+def test_cost_and_label_quality_tables(report):
+    out, _ = report
+    cost = pd.read_csv(out / "tables" / "teacher_cost.csv").set_index("label")
+    for (method, k), per_task in FINAL.items():
+        row = cost.loc[label(method, k)]
+        assert row["runs"] == len(TASKS) * len(SEEDS)
+        assert row["requests"] == pytest.approx(REQUESTS[method] * (k or 2))
+        assert row["cost_total"] == pytest.approx(len(TASKS) * sum(0.01 * (s + 1) for s in SEEDS))
+        success = hand.mean([v for values in per_task.values() for v in values])
+        assert row["success"] == pytest.approx(success)
+        if REQUESTS[method]:
+            assert row["success_per_1k_requests"] == pytest.approx(1000 * success / (REQUESTS[method] * (k or 2)))
+        else:
+            assert np.isnan(row["success_per_1k_requests"])
+    quality = pd.read_csv(out / "tables" / "label_quality.csv")
+    assert "Oracle" not in set(quality["label"])
+    accuracies = [0.5 + 0.1 * s for s in SEEDS]
+    assert quality["label_pairwise_accuracy"].to_numpy() == pytest.approx(hand.mean(accuracies))
+    assert quality["label_pairwise_accuracy_sem"].to_numpy() == pytest.approx(hand.sem(accuracies))
+
+
+def test_learning_curves_csv_and_unfinished_runs(report):
+    out, _ = report
+    curves = pd.read_csv(out / "learning_curves.csv")
+    assert len(curves) == 3 * len(FINAL) * len(TASKS) * len(SEEDS)
+    last = curves[(curves["env_step"] == 15000) & (curves["method"] == "oracle") & (curves["task"] == "door-close")]
+    assert sorted(last["success_rate"]) == sorted(FINAL[("oracle", None)]["door-close"])
+    md = (out / "report.md").read_text()
+    assert "1 unfinished runs are not included" in md and "s9" in md
+    final = pd.read_csv(out / "final_success.csv")
+    assert 9 not in set(final["seed"])
+
+
+def test_from_csv_roundtrip_gives_the_same_statistics(report, tmp_path):
+    out, _ = report
+    again = tmp_path / "again"
+    build_report(load_csv(out / "final_success.csv", out / "learning_curves.csv"), again, bootstrap_reps=300)
+    first, second = pd.read_csv(out / "stats.csv"), pd.read_csv(again / "stats.csv")
+    pd.testing.assert_frame_equal(first, second)
+    assert (again / "figures" / "learning_curves.png").stat().st_size > 5000
+    pd.testing.assert_frame_equal(pd.read_csv(out / "tables" / "aggregates.csv"),
+                                  pd.read_csv(again / "tables" / "aggregates.csv"))
+
+
+def test_cli_report_from_run_dirs(shared_runs, tmp_path, capsys):
+    out = tmp_path / "cli"
+    assert main(["report", str(shared_runs), "--out", str(out), "--bootstrap-reps", "200",
+                 "--compare", "pl-k3 vs bt-pairwise"]) == 0
+    assert (out / "report.md").exists() and (out / "stats.csv").exists()
+    assert "PL (K=3) vs BT-Pairwise" in set(pd.read_csv(out / "stats.csv")["comparison"])
+
+
+def test_cli_rejects_bad_input(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("task,method,seed,final_success\ndrawer-open,pl,0,0.5\n")
+    assert main(["report", "--from-csv", str(bad), "--out", str(tmp_path / "r")]) == 2
+    assert "missing ['k', 'm']" in capsys.readouterr().err
+    percent = tmp_path / "percent.csv"
+    percent.write_text("task,method,k,m,seed,final_success\ndrawer-open,pl,4,4,0,85\n")
+    assert main(["report", "--from-csv", str(percent), "--out", str(tmp_path / "r")]) == 2
+    assert "fraction in [0, 1]" in capsys.readouterr().err
+    method = tmp_path / "method.csv"
+    method.write_text("task,method,k,m,seed,final_success\ndrawer-open,plx,4,4,0,0.5\n")
+    assert main(["report", "--from-csv", str(method), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "'plx'" in err and "bt-kwise" in err
+    assert main(["report", "--out", str(tmp_path / "r")]) == 2  # neither RUNS_DIR nor --from-csv
+    assert main(["report", str(tmp_path), "--out", str(tmp_path / "r")]) == 2  # no finished runs
+    assert "finished runs" in capsys.readouterr().err
+
+
+def test_bad_comparison_and_duplicate_runs_are_refused(runs_dir, tmp_path):
+    with pytest.raises(ConfigError, match="a K for pl"):
+        build_report(load_run_dirs(runs_dir), tmp_path / "x", compare=["pl vs bt-pairwise"], bootstrap_reps=200)
+    with pytest.raises(ConfigError, match="KEY vs KEY"):
+        build_report(load_run_dirs(runs_dir), tmp_path / "y", compare=["pl-k4 bt-kwise-k4"], bootstrap_reps=200)
+    duplicate = runs_dir / "again"
+    duplicate.mkdir()
+    write_run(duplicate, "drawer-open", "pl", 0, 0.3, k=3)
+    with pytest.raises(ConfigError, match="one result per task, configuration and seed"):
+        load_run_dirs(runs_dir)
+
+
+def test_discovery_ignores_files_inside_runs_and_foreign_configs(runs_dir):
+    before = load_run_dirs(runs_dir).runs
+    some_run = sorted(runs_dir.glob("drawer-open-pl-*"))[0]
+    (some_run / "checkpoints" / "ckpt-00002").mkdir(parents=True)
+    (some_run / "checkpoints" / "ckpt-00002" / "config.json").write_text((some_run / "config.json").read_text())
+    (runs_dir / "tool").mkdir()
+    (runs_dir / "tool" / "config.json").write_text('{"editor": "vim"}')
+    after = load_run_dirs(runs_dir)
+    assert len(after.runs) == len(before) and len(after.unfinished) == 1

@@ -1,0 +1,133 @@
+"""Sweep files: the shipped grids expand to the paper's runs; bad files fail with clear errors."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from rankrl.config import ConfigError
+from rankrl.sweep import config_key, load_sweep, parse_config_key, parse_sweep
+
+SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
+
+
+def base(**grid):
+    g = {"tasks": ["drawer-open"], "seeds": [0], "methods": ["pl"], **grid}
+    return {"preset": "quickstart", "grid": g}
+
+
+def test_paper_grid_is_the_papers_main_experiment():
+    spec = load_sweep(SWEEPS / "paper.yaml")
+    assert len(spec.runs) == 3 * 9 * 5
+    ids = [r.run_id for r in spec.runs]
+    assert len(set(ids)) == len(ids)
+    assert "drawer-open/pl-k4-m4/seed0" in ids and "button-press/oracle/seed4" in ids
+    assert "door-close/rl-vlm-f-m4/seed2" in ids and "door-close/bt-kwise-k5-m4/seed3" in ids
+    per_method = Counter(r.method for r in spec.runs)
+    assert per_method == {"pl": 45, "bt-kwise": 45, "bt-pairwise": 15, "rl-vlm-f": 15, "oracle": 15}
+    assert {r.k for r in spec.runs if r.method == "pl"} == {3, 4, 5}
+    assert {r.task for r in spec.runs} == {"drawer-open", "door-close", "button-press"}
+    for run in spec.runs:
+        cfg = run.config
+        assert cfg.env.task == f"{run.task}-v3" and cfg.loop.method == run.method and cfg.loop.seed == run.seed
+        assert cfg.teacher.kind == "openai" and cfg.teacher.model == "gpt-5.6-luna"
+        assert cfg.loop.total_steps == 100_000 and cfg.loop.warmup_iterations == 18  # the paper preset
+        if run.method in ("pl", "bt-kwise"):
+            assert cfg.loop.k == run.k
+        if run.method != "oracle":
+            assert cfg.loop.m == 4
+    assert spec.resources.num_gpus == 0.25 and spec.max_retries == 2
+
+
+def test_ablation_and_state_diverse_share_runs_with_the_main_grid():
+    paper = {r.run_id: r for r in load_sweep(SWEEPS / "paper.yaml").runs}
+    ablation = load_sweep(SWEEPS / "ablation-m1.yaml")
+    assert len(ablation.runs) == 2 * 2 * 5
+    assert {(r.method, r.k, r.m) for r in ablation.runs} == {("pl", 3, 1), ("pl", 3, 4), ("bt-kwise", 3, 1), ("bt-kwise", 3, 4)}
+    shared = [r for r in ablation.runs if r.m == 4]
+    assert len(shared) == 10
+    for run in shared:  # same id and the same configuration: the run is trained once
+        assert paper[run.run_id].config.to_dict() == run.config.to_dict()
+    diverse = load_sweep(SWEEPS / "state-diverse.yaml")
+    assert sorted(r.run_id for r in diverse.runs if r.seed == 0) == [
+        "door-close/pl-k3-m1-state-diverse/seed0", "door-close/pl-k3-m5-state-diverse/seed0",
+        "drawer-open/pl-k3-m1-state-diverse/seed0", "drawer-open/pl-k3-m1/seed0"]
+    assert len(diverse.runs) == 12 and {r.seed for r in diverse.runs} == {0, 1, 2}
+    assert all(r.config.loop.sampling == r.sampling for r in diverse.runs)
+    assert {r.run_id for r in diverse.runs if r.sampling == "uniform"} <= {r.run_id for r in ablation.runs}
+    assert ablation.default_out() == diverse.default_out() == Path("runs/paper")
+
+
+def test_method_entries_carry_their_own_axes_and_queryless_runs_are_not_duplicated():
+    spec = parse_sweep(base(methods=[{"method": "pl", "k": [3, 5]}, "bt-kwise", "oracle"], k=4, m=[1, 2],
+                            sampling=["uniform", "state-diverse"], seeds=[0, 1]))
+    keys = Counter(r.key for r in spec.runs)
+    assert keys["oracle"] == 2  # once per seed, whatever M and sampling
+    assert {k for k in keys if k.startswith("pl-")} == {
+        "pl-k3-m1", "pl-k3-m2", "pl-k5-m1", "pl-k5-m2",
+        "pl-k3-m1-state-diverse", "pl-k3-m2-state-diverse", "pl-k5-m1-state-diverse", "pl-k5-m2-state-diverse"}
+    assert {k for k in keys if k.startswith("bt-kwise")} >= {"bt-kwise-k4-m1", "bt-kwise-k4-m2-state-diverse"}
+    assert len(spec.runs) == (8 + 4 + 1) * 2
+
+
+def test_extra_overrides_apply_after_the_files():
+    spec = parse_sweep({**base(), "overrides": {"loop.total_steps": 5000}},
+                       extra_overrides={"loop.total_steps": 2000, "teacher.kind": "sim"})
+    assert spec.runs[0].config.loop.total_steps == 2000
+    assert spec.runs[0].config.log.progress_bar is False  # the sweep shows its own progress
+
+
+def test_config_keys_round_trip():
+    for key in ("pl-k4-m4", "bt-kwise-k3-m1-state-diverse", "bt-pairwise-m4", "rl-vlm-f-m8", "oracle"):
+        method, k, m, sampling = parse_config_key(key)
+        assert config_key(method, k, m, sampling) == key
+    assert parse_config_key("rl-vlm-f-m4") == ("rl-vlm-f", None, 4, "uniform")
+    with pytest.raises(ConfigError, match="'plx-k4'"):
+        parse_config_key("plx-k4")
+    with pytest.raises(ConfigError, match="K only for"):
+        parse_config_key("bt-pairwise-k3-m4")
+    with pytest.raises(ConfigError, match="sampling suffix"):
+        parse_config_key("pl-k3-m1-clever")
+
+
+@pytest.mark.parametrize("data, field, hint", [
+    ({**base(), "grdi": {}}, "grdi", "a key from"),
+    (base(method=["pl"]), "grid.method", "a key from"),
+    (base(methods=["pl", "ppo"]), "grid.methods[1].method", "one of ['pl', 'bt-kwise', 'bt-pairwise', 'rl-vlm-f', 'oracle']"),
+    (base(methods=[{"method": "bt-pairwise", "k": [3]}]), "grid.methods[0].k", "no K"),
+    (base(methods=[{"method": "pl", "kk": 3}]), "grid.methods[0].kk", "a key from"),
+    (base(methods=[{"k": 3}]), "grid.methods[0].method", "one of"),
+    (base(tasks=["drawer-opn"]), "grid.tasks[0]", "drawer-open"),
+    (base(seeds=[0, -1]), "grid.seeds[1]", "an integer >= 0"),
+    (base(seeds=[]), "grid.seeds", "a non-empty list"),
+    (base(m=[0]), "grid.methods[0].m[0]", "an integer >= 1"),
+    (base(sampling="clever"), "grid.methods[0].sampling[0]", "one of ['uniform'"),
+    ({**base(), "overrides": {"loop.k": 3}}, "overrides.loop.k", "the grid sets"),
+    ({**base(), "overrides": {"loop.total_stepz": 3}}, "loop.total_stepz", "one of the fields"),
+    ({**base(), "overrides": {"loop.total_steps": -5}}, "loop.total_steps", ">= 0"),
+    ({**base(), "resources": {"num_gpus": -1}}, "resources.num_gpus", ">= 0"),
+    ({**base(), "resources": {"gpus": 1}}, "resources.gpus", "a key from"),
+    ({**base(), "max_retries": -1}, "max_retries", ">= 0"),
+    ({**base(), "preset": "huge"}, "preset", "one of ['paper', 'quickstart']"),
+    ({"preset": "paper"}, "grid", "a mapping"),
+    ({**base(), "grid": {"tasks": ["drawer-open"], "seeds": [0]}}, "grid.methods", "a non-empty list"),
+])
+def test_bad_sweep_files_name_the_field_and_the_choices(data, field, hint):
+    with pytest.raises(ConfigError) as err:
+        parse_sweep(data)
+    assert err.value.field_name == field
+    assert hint in str(err.value)
+
+
+def test_load_sweep_names_the_file(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text("preset: paper\ngrid: {tasks: [drawer-open], seeds: [0], methods: [dpo]}\n")
+    with pytest.raises(ConfigError, match=r"mine.yaml: grid.methods\[0\].method.*'dpo'"):
+        load_sweep(path)
+    path.write_text("grid: [unclosed\n")
+    with pytest.raises(ConfigError, match="valid YAML"):
+        load_sweep(path)
+    with pytest.raises(ConfigError, match="an existing YAML file"):
+        load_sweep(tmp_path / "missing.yaml")

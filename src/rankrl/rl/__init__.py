@@ -1,0 +1,11 @@
+"""Reinforcement learning: Soft Actor-Critic and PEBBLE's state-entropy warm-up reward."""
+
+from rankrl.rl.entropy import (
+    RunningMeanStd,
+    StateEntropyReward,
+    intrinsic_batch,
+    knn_distance,
+)
+from rankrl.rl.sac import SAC, resolve_device
+
+__all__ = ["SAC", "RunningMeanStd", "StateEntropyReward", "intrinsic_batch", "knn_distance", "resolve_device"]

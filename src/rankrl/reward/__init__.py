@@ -1,0 +1,33 @@
+"""Reward models learned from rankings and pairs: losses, networks, dataset, trainer, ensemble.
+
+See ``docs/reward.md`` for the losses, the training protocol and the normalisation.
+"""
+
+from rankrl.reward.dataset import PairTable, PreferenceDataset, RankingTable
+from rankrl.reward.ensemble import RewardModel, resolve_device
+from rankrl.reward.losses import (
+    bradley_terry_nll,
+    plackett_luce_log_prob,
+    plackett_luce_nll,
+    rank_break,
+)
+from rankrl.reward.nets import RewardCNN, RewardMLP, images_to_tensor
+from rankrl.reward.trainer import MODES, kendall_tau, mode_for_method
+
+__all__ = [
+    "MODES",
+    "PairTable",
+    "PreferenceDataset",
+    "RankingTable",
+    "RewardCNN",
+    "RewardMLP",
+    "RewardModel",
+    "bradley_terry_nll",
+    "images_to_tensor",
+    "kendall_tau",
+    "mode_for_method",
+    "plackett_luce_log_prob",
+    "plackett_luce_nll",
+    "rank_break",
+    "resolve_device",
+]

@@ -1,0 +1,113 @@
+"""Preference losses: Plackett-Luce over rankings, Bradley-Terry over pairs, rank breaking.
+
+All three are pure tensor functions (no I/O, no host synchronisation), vectorised
+over the batch of queries.
+
+Conventions
+-----------
+* ``scores[b, i]`` is the predicted reward of item ``i`` of query ``b``.
+* ``ranking[b]`` lists item indices of query ``b`` from best to worst, so
+  ``scores.gather(1, ranking)`` is the query's scores in ranked order.
+* Bradley-Terry ``label`` is the probability that ``a`` is preferred:
+  1 (a preferred), 0 (b preferred), 0.5 (the teacher called them equal).
+
+Plackett-Luce: with ranked scores ``s_1 ≻ ... ≻ s_K`` the likelihood is
+``prod_k exp(s_k) / sum_{j>=k} exp(s_j)``, hence
+
+    NLL = sum_{k=1}^{K-1} [ logsumexp(s_k, ..., s_K) - s_k ].
+
+The suffix log-sum-exps are one reverse cumulative ``logcumsumexp``, which is
+max-shifted internally and therefore stable for any score magnitude.  The last
+term (``k = K``) is identically zero and is left out.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import torch
+import torch.nn.functional as F
+
+Reduction = Literal["mean", "sum", "none"]
+_REDUCTIONS = ("mean", "sum", "none")
+
+
+def _reduce(values: torch.Tensor, reduction: str) -> torch.Tensor:
+    if reduction == "mean":
+        return values.mean()
+    if reduction == "sum":
+        return values.sum()
+    if reduction == "none":
+        return values
+    raise ValueError(f"invalid reduction {reduction!r} (expected one of {list(_REDUCTIONS)})")
+
+
+def _check_ranking(scores: torch.Tensor, ranking: torch.Tensor) -> None:
+    if scores.ndim != 2 or ranking.shape != scores.shape:
+        raise ValueError(
+            f"scores and ranking must both be [B, K] of the same shape, got {tuple(scores.shape)} "
+            f"and {tuple(ranking.shape)}"
+        )
+    if scores.shape[1] < 2:
+        raise ValueError(f"a ranking needs K >= 2 items, got K = {scores.shape[1]}")
+    if ranking.dtype != torch.long:
+        raise ValueError(f"ranking must be a long (int64) tensor of item indices, got {ranking.dtype}")
+
+
+def plackett_luce_log_prob(scores: torch.Tensor, ranking: torch.Tensor) -> torch.Tensor:
+    """Log-probability of each ranking under Plackett-Luce: a float tensor [B].
+
+    ``ranking`` must hold a permutation of ``0..K-1`` per row; this is not
+    checked here (it would need a host sync); :class:`PreferenceDataset`
+    validates rankings when they are added.
+    """
+    _check_ranking(scores, ranking)
+    ordered = scores.gather(1, ranking)
+    suffix_lse = torch.logcumsumexp(ordered.flip(1), dim=1).flip(1)
+    return (ordered - suffix_lse)[:, :-1].sum(dim=1)
+
+
+def plackett_luce_nll(scores: torch.Tensor, ranking: torch.Tensor, reduction: Reduction = "mean") -> torch.Tensor:
+    """Negative log-likelihood of full rankings under Plackett-Luce.
+
+    Args:
+        scores: float [B, K], predicted rewards of the K items of each query.
+        ranking: long [B, K], item indices of each query from best to worst.
+        reduction: ``mean`` (default: mean over queries), ``sum`` or ``none`` ([B]).
+    """
+    return _reduce(-plackett_luce_log_prob(scores, ranking), reduction)
+
+
+def bradley_terry_nll(
+    score_a: torch.Tensor, score_b: torch.Tensor, label: torch.Tensor | float, reduction: Reduction = "mean"
+) -> torch.Tensor:
+    """Bradley-Terry cross-entropy with ``P(a ≻ b) = sigmoid(score_a - score_b)``.
+
+    Args:
+        score_a, score_b: float [B].
+        label: [B] (or a scalar) in [0, 1]: 1 when a is preferred, 0 when b is, 0.5 for a tie.
+        reduction: ``mean`` (default), ``sum`` or ``none``.
+    """
+    if score_a.shape != score_b.shape:
+        raise ValueError(f"score_a and score_b differ in shape: {tuple(score_a.shape)} vs {tuple(score_b.shape)}")
+    target = torch.as_tensor(label, dtype=score_a.dtype, device=score_a.device).expand_as(score_a)
+    values = F.binary_cross_entropy_with_logits(score_a - score_b, target, reduction="none")
+    return _reduce(values, reduction)
+
+
+def rank_break(ranking: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The C(K, 2) pairwise relations implied by each ranking.
+
+    Args:
+        ranking: long [B, K], item indices best to worst.
+
+    Returns:
+        ``(winner, loser)``, each long [B, K(K-1)/2]: item indices such that
+        ``winner[b, p]`` is ranked above ``loser[b, p]``.  Pairs are listed in
+        the order (1st, 2nd), (1st, 3rd), ..., (2nd, 3rd), ... of rank positions.
+    """
+    if ranking.ndim != 2 or ranking.shape[1] < 2:
+        raise ValueError(f"ranking must be [B, K] with K >= 2, got shape {tuple(ranking.shape)}")
+    k = ranking.shape[1]
+    upper, lower = torch.triu_indices(k, k, offset=1, device=ranking.device)
+    return ranking[:, upper], ranking[:, lower]

@@ -1,0 +1,98 @@
+"""Evidence: the image reward ensemble learns progress from rankings of real Meta-World frames.
+
+Frames come from drawer-open episodes (rankrl's task camera, transparent robot,
+64x64): scripted episodes with action noise that stop pulling at a random step
+and continue with random actions, plus purely random episodes.  A rational
+teacher ranks by ground-truth progress.  A random 30% of the frames is never
+shown to the teacher; on those the trained reward must order frames like
+progress (Kendall tau >= 0.7), for PL with K = 4 and for BT-Pairwise given the
+same number of frames shown.
+"""
+
+import numpy as np
+import pytest
+
+from rankrl.buffer.frames import decode_jpegs, encode_jpegs
+from rankrl.config import EnvConfig, RewardConfig
+from rankrl.envs import make_env
+from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau, mode_for_method
+
+pytestmark = pytest.mark.slow
+
+SIZE = 64
+FRAMES_SHOWN = 480  # PL: 120 rankings of 4; BT-Pairwise: 240 pairs
+HELDOUT_FRACTION = 0.3
+TEACHER_RESOLUTION = 1e-6  # progress differences below this are float noise (as in the label audit)
+
+
+@pytest.fixture(scope="module")
+def frames():
+    """(JPEG bytes, decoded uint8 [N, 64, 64, 3], progress [N]) from 12 drawer-open episodes."""
+    env = make_env("drawer-open", seed=0, config=EnvConfig(image_size=SIZE))
+    rng = np.random.default_rng(0)
+    images, progress = [], []
+    try:
+        for episode in range(12):
+            obs, _ = env.reset()
+            stop = int(rng.integers(60, 160)) if episode < 10 else 0  # the last two episodes are random
+            for t in range(150):
+                if t < stop:
+                    action = np.clip(env.scripted_action(obs) + rng.normal(0.0, 0.3, 4), -1.0, 1.0)
+                else:
+                    action = rng.uniform(-1.0, 1.0, 4)
+                obs, _, _, _, info = env.step(action)
+                if t % 3 == 0:
+                    images.append(env.render_frame())
+                    progress.append(info["progress"])
+    finally:
+        env.close()
+    jpegs = encode_jpegs(np.stack(images), quality=95)
+    return jpegs, decode_jpegs(jpegs, SIZE), np.asarray(progress)
+
+
+def _label(method: str, jpegs: list[bytes], progress: np.ndarray, pool: np.ndarray, seed: int) -> PreferenceDataset:
+    """A rational teacher's labels on frames drawn uniformly from ``pool``, FRAMES_SHOWN frames in all."""
+    rng = np.random.default_rng(seed)
+    seen = np.round(progress / TEACHER_RESOLUTION)
+    ds = PreferenceDataset()
+    if method == "pl":
+        for _ in range(FRAMES_SHOWN // 4):
+            uids = rng.choice(pool, size=4, replace=False)
+            order = np.argsort(-seen[uids], kind="stable")
+            ds.add_ranking(uids.tolist(), order.tolist(), "rational", 0, [jpegs[u] for u in uids])
+    else:
+        for _ in range(FRAMES_SHOWN // 2):
+            a, b = rng.choice(pool, size=2, replace=False)
+            label = 0.5 if seen[a] == seen[b] else float(seen[a] > seen[b])
+            ds.add_pair(int(a), int(b), label, "rational", 0, [jpegs[a], jpegs[b]])
+    return ds
+
+
+def test_frames_cover_the_task(frames):
+    _, images, progress = frames
+    assert images.shape[1:] == (SIZE, SIZE, 3)
+    assert (progress < 0.05).mean() > 0.2 and (progress > 0.95).mean() > 0.1
+    assert ((progress > 0.05) & (progress < 0.95)).sum() >= 30
+
+
+@pytest.mark.parametrize("method", ["pl", "bt-pairwise"])
+def test_reward_orders_heldout_frames_by_progress(frames, method):
+    jpegs, images, progress = frames
+    rng = np.random.default_rng(1)
+    perm = rng.permutation(len(jpegs))
+    n_heldout = int(HELDOUT_FRACTION * len(jpegs))
+    heldout, pool = perm[:n_heldout], perm[n_heldout:]
+
+    ds = _label(method, jpegs, progress, pool, seed=2)
+    assert ds.frames_shown == FRAMES_SHOWN and not ds.has_uids(heldout).any()
+
+    model = RewardModel(RewardConfig(image_size=SIZE, device="cpu"), seed=0)
+    metrics = model.fit(ds, mode_for_method(method), heldout=(images[heldout], progress[heldout]))
+
+    assert metrics["kendall_tau"] >= 0.7, metrics
+    # PL's validation rankings include orders among frames of equal progress, which no reward can learn
+    assert metrics["val_accuracy"] > 0.65, metrics
+    # the reward SAC sees is the same ordering, normalised and clipped
+    pred = model.predict(images[heldout])
+    assert kendall_tau(pred, progress[heldout]) == pytest.approx(metrics["kendall_tau"])
+    assert np.abs(pred).max() <= model.config.reward_clip

@@ -115,6 +115,7 @@ class Trainer:
             else None
         )
         self.buffer = ReplayBuffer(capacity, obs_dim, act_dim, self.frames, device=self.device)
+        self.sample_gen = torch.Generator(device=self.device).manual_seed(self.seed + 2)
         self.sac = SAC(
             obs_dim,
             act_dim,
@@ -198,6 +199,13 @@ class Trainer:
             return self.frames.reward_frames(slots)
         return self.buffer.states(slots)
 
+    def _query_jpegs(self, uids: np.ndarray) -> list[bytes]:
+        """JPEG bytes of frames for the teacher; without rendered frames (state reward and the
+        simulated teacher, which ranks by progress alone) the images are empty placeholders."""
+        if self.frames is None:
+            return [b""] * len(uids)
+        return self.frames.jpegs(self.buffer.uid_to_slot(np.asarray(uids)))
+
     def _member_scores(self, slots: np.ndarray) -> np.ndarray:
         return self.reward_model.member_scores(self._reward_inputs(np.asarray(slots)))
 
@@ -223,7 +231,7 @@ class Trainer:
         queries = feedback.build_queries(
             self.method,
             uid_groups,
-            lambda uids: self.frames.jpegs(self.buffer.uid_to_slot(np.asarray(uids))) if self.frames else [],
+            self._query_jpegs,
             progress,
             self.cfg.env.task,
             self.iteration,
@@ -253,31 +261,32 @@ class Trainer:
         }
 
     def update_reward(self, new_labels: bool) -> dict[str, Any]:
-        """Algorithm 4, lines 4-5: refit on all labels, then relabel every stored transition."""
+        """Algorithm 4, lines 4-5: refit on all labels, then relabel every stored transition.
+
+        The fit also calibrates the normalisation, on the labelled frames: a uniform
+        sample of the buffer under the paper's sampling.  Without new labels (the
+        spend cap was reached) the model is unchanged and only the relabel runs,
+        so that the new trajectory gets rewards too.
+        """
         if len(self.dataset) == 0:
             return {}
+        metrics: dict[str, Any] = {}
         if new_labels or not self.reward_fitted:
             with self.timer("reward_train"):
                 metrics = self.reward_model.fit(self.dataset, mode=feedback.TRAIN_MODE[self.method])
-                valid = self.buffer.valid_slots()
-                sample = self.rng.choice(valid, size=min(len(valid), 2048), replace=False)
-                self.reward_model.calibrate(self._reward_inputs(np.sort(sample)))
             self.reward_fitted = True
-            with self.timer("relabel"):
-                self.buffer.relabel(self._predict_slots)
+        with self.timer("relabel"):
+            self.buffer.relabel(self._predict_slots, chunk=self.RELABEL_CHUNK)
+        if metrics:
             metrics["reward_kendall_tau"] = self._heldout_kendall()
             self.reward_metrics = metrics
-            return metrics
-        # No new labels (the spend cap was reached): the model is unchanged, so only
-        # this iteration's new transitions need a reward.
-        with self.timer("relabel"):
-            n = self.cfg.loop.steps_per_iteration
-            uids = np.arange(self.buffer.total_added - n, self.buffer.total_added)
-            self.buffer.relabel(self._predict_slots, slots=self.buffer.uid_to_slot(uids))
-        return {}
+        return metrics
+
+    RELABEL_CHUNK = 8192
 
     def _predict_slots(self, slots: np.ndarray) -> np.ndarray:
-        return self.reward_model.predict(self._reward_inputs(slots))
+        """Learned rewards of buffer slots; decoding the next batch overlaps inference on this one."""
+        return self.reward_model.predict_batched(self._reward_inputs, slots)
 
     def _heldout_kendall(self, n: int = 512) -> Optional[float]:
         """Kendall tau of the learned reward against ground-truth progress, on frames no label used."""
@@ -300,11 +309,12 @@ class Trainer:
             return {}
         source = "gt" if self.method == "oracle" else "learned"
         with self.timer("sac"):
-            all_states = self.buffer.all_states() if warmup else None
+            all_states = self.buffer.state_tensor() if warmup else None
             for _ in range(n_updates):
-                batch = self.buffer.sample(cfg.sac.batch_size, reward=source)
+                batch = self.buffer.sample(cfg.sac.batch_size, self.sample_gen, reward=source)
                 if warmup:
-                    batch.reward = self.entropy(batch.obs, all_states)
+                    # PEBBLE: the intrinsic reward of reaching a state novel to the buffer.
+                    batch = batch.with_reward(self.entropy(batch.next_obs, all_states))
                 self.sac.update(batch)
             metrics = self.sac.metrics()
         return metrics
@@ -334,6 +344,7 @@ class Trainer:
             "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
             "python_rng": random.getstate(),
+            "sample_gen": self.sample_gen.get_state(),
             "buffer": self.buffer.state_dict(),
             "frames": self.frames.state_dict() if self.frames is not None else None,
             "sac": self.sac.state_dict(),
@@ -358,6 +369,7 @@ class Trainer:
         if state["cuda_rng"] is not None and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(state["cuda_rng"])
         random.setstate(state["python_rng"])
+        self.sample_gen.set_state(state["sample_gen"])
         self.buffer.load_state_dict(state["buffer"])
         if self.frames is not None:
             self.frames.load_state_dict(state["frames"])
@@ -381,7 +393,7 @@ class Trainer:
 
             self.reward_model.load_state_dict(state["reward_model"])
             self.teacher.load_state_dict(state["teacher"])
-            self.dataset = PreferenceDataset.load(ckpt / "dataset")
+            self.dataset = PreferenceDataset().load(ckpt / "dataset")
 
     def save(self) -> None:
         with self.timer("checkpoint"):

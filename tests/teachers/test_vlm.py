@@ -126,9 +126,14 @@ def test_cache_means_a_repeated_run_never_pays_twice(server, vlm_config, tmp_pat
     r2 = second.answer(queries)
     assert server.request_count == sent  # nothing new reached the server
     assert [r.ranking for r in r2] == [r.ranking for r in r1]
-    assert all(r.cached and r.requests == 0 and r.input_tokens == 0 and r.cost == 0 for r in r2)
+    # a cached answer keeps the usage it was paid with once, so the books of a resumed
+    # run equal an uninterrupted run's; nothing was sent again
+    assert all(r.cached for r in r2)
+    assert [(r.requests, r.input_tokens, r.output_tokens) for r in r2] == [
+        (r.requests, r.input_tokens, r.output_tokens) for r in r1
+    ]
     c = second.counters()
-    assert c["cached_queries"] == 5 and c["teacher_requests"] == 0 and c["cache_hits"] == 6
+    assert c["cached_queries"] == 5 and c["teacher_requests"] == 6 and c["cache_hits"] == 6
     make_teacher(cfg, "drawer-open", seed=1, run_dir=tmp_path).answer(queries[:4])
     assert server.request_count > sent  # another shown order is another request
 

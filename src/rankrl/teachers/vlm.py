@@ -377,11 +377,20 @@ class VLMTeacher(Teacher):
         key = request_key(body) if self.cache.enabled else ""
         hit = self.cache.get(key) if key else None
         if hit is not None:
+            # The reply was paid once, when it was cached (by this run before a kill, or an
+            # earlier run): its usage stays on the books, so a resumed run's accounts equal
+            # an uninterrupted run's, while nothing is sent or paid again.
             usage.cached_calls += 1
+            paid = hit.get("usage") or {}
+            usage.requests += int(paid.get("requests", 1))
+            usage.input_tokens += int(paid.get("input_tokens", 0))
+            usage.output_tokens += int(paid.get("output_tokens", 0))
+            usage.cost += float(paid.get("cost", 0.0))
             return _Reply(hit.get("content"), hit.get("refusal"), hit.get("finish_reason"))
         if not self._reserve():
             return Failure("budget", False)
         outcome: _Reply | Failure = Failure("connection", False)
+        before = (usage.requests, usage.input_tokens, usage.output_tokens, usage.cost)
         try:
             outcome = self._send(body, usage)
         finally:
@@ -389,8 +398,20 @@ class VLMTeacher(Teacher):
                 self._in_flight -= 1
                 self._sent += int(isinstance(outcome, _Reply))
         if isinstance(outcome, _Reply) and key:
+            paid = {
+                "requests": usage.requests - before[0],
+                "input_tokens": usage.input_tokens - before[1],
+                "output_tokens": usage.output_tokens - before[2],
+                "cost": usage.cost - before[3],
+            }
             self.cache.put(
-                key, {"content": outcome.content, "refusal": outcome.refusal, "finish_reason": outcome.finish_reason}
+                key,
+                {
+                    "content": outcome.content,
+                    "refusal": outcome.refusal,
+                    "finish_reason": outcome.finish_reason,
+                    "usage": paid,
+                },
             )
         return outcome
 

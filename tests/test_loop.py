@@ -1,0 +1,123 @@
+"""The training loop end to end: every method, the order of the steps, relabeling, the spend cap, outputs."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from loop_configs import tiny_config
+from rankrl.checkpoint import latest_checkpoint
+from rankrl.config import TrainConfig
+from rankrl.feedback import calls_per_query
+from rankrl.loop import Trainer, train
+
+SUMMARY_KEYS = {
+    "final_success_rate",
+    "env_steps",
+    "teacher_requests",
+    "input_tokens",
+    "output_tokens",
+    "estimated_cost",
+    "discarded_queries",
+    "label_kendall_tau",
+    "wall_seconds",
+    "status",
+}
+
+
+def _lines(run_dir):
+    return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+
+
+@pytest.mark.parametrize("method", ["pl", "bt-kwise", "bt-pairwise", "rl-vlm-f", "oracle"])
+def test_every_method_runs_end_to_end(tmp_path, method):
+    cfg = tiny_config(**{"loop.method": method})
+    summary = train(cfg, tmp_path)
+
+    assert summary["status"] == "finished"
+    assert SUMMARY_KEYS <= set(summary)
+    assert summary["env_steps"] == 600 and summary["iterations"] == 6
+    assert set(summary["wall_seconds"]) >= {"env", "render", "teacher", "reward_train", "relabel", "sac"}
+
+    lines = _lines(tmp_path)
+    assert [line["iteration"] for line in lines] == list(range(6))
+    assert [line["phase"] for line in lines] == ["warmup"] * 2 + ["feedback"] * 4
+    assert all("feedback" not in line for line in lines[:2])  # no teacher during warm-up
+
+    feedback_iterations, m = 4, 2
+    expected_requests = feedback_iterations * m * calls_per_query(method)
+    assert summary["teacher_requests"] == expected_requests
+    if method == "oracle":
+        assert summary["labels"] == 0 and "reward" not in lines[-1]
+    else:
+        assert summary["labels"] == feedback_iterations * m  # the rational teacher answers every query
+        assert lines[-1]["dataset"]["labels"] == summary["labels"]
+        assert lines[-1]["reward"]["val_accuracy"] is not None
+        assert summary["label_kendall_tau"] == pytest.approx(1.0)  # rational teacher agrees with ground truth
+
+    with (tmp_path / "eval.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["env_step"]) for r in rows] == [300, 600]
+    assert {"success_rate", "success_rate_final", "mean_return", "mean_final_progress"} <= set(rows[0])
+    assert summary["final_success_rate"] == float(rows[-1]["success_rate"])
+
+    assert TrainConfig.load(tmp_path / "config.json") == cfg
+    assert json.loads((tmp_path / "summary.json").read_text())["env_steps"] == 600
+    assert latest_checkpoint(tmp_path).name == "ckpt-00004"
+    assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tb").iterdir())
+    videos = sorted((tmp_path / "videos").glob("*.gif"))
+    assert [v.name for v in videos] == ["iter00003.gif", "iter00006.gif"]
+    assert all(v.stat().st_size > 1000 for v in videos)
+
+
+def test_critic_is_reset_once_after_warmup(tmp_path):
+    trainer = Trainer(tiny_config(), tmp_path)
+    try:
+        lines = [trainer.step_iteration() for _ in range(4)]
+    finally:
+        trainer.close()
+    assert [bool(line.get("critic_reset")) for line in lines] == [False, False, True, False]
+
+
+def test_relabel_covers_every_transition_after_the_buffer_wraps(tmp_path):
+    cfg = tiny_config(**{"loop.buffer_capacity": 250, "loop.total_steps": 700})
+    trainer = Trainer(cfg, tmp_path)
+    try:
+        for _ in range(cfg.iterations):
+            trainer.step_iteration()
+        buf = trainer.buffer
+        assert buf.total_added == 700 and buf.size == 250
+        # every stored transition carries the current model's reward: the slots written
+        # before the write index (the newest) and after it (the oldest) alike
+        slots = buf.valid_slots()
+        expected = trainer.reward_model.predict(trainer.frames.reward_frames(slots))
+        np.testing.assert_allclose(buf.column("learned_reward"), expected, rtol=1e-5, atol=1e-5)
+        # labels of frames the buffer has overwritten are still trained on
+        evicted = ~buf.is_live(trainer.dataset.uids())
+        assert evicted.any()
+        assert trainer.reward_metrics["num_train"] + trainer.reward_metrics["num_val"] == len(trainer.dataset)
+    finally:
+        trainer.close()
+
+
+def test_spend_cap_stops_querying_and_the_run_finishes(tmp_path):
+    cfg = tiny_config(**{"teacher.max_requests": 3})
+    summary = train(cfg, tmp_path)
+    assert summary["status"] == "finished" and summary["env_steps"] == 600
+    assert summary["teacher_requests"] == 3
+    assert summary["budget_exhausted"] is True
+    assert summary["labels"] == 3
+    notices = [line["notice"] for line in _lines(tmp_path) if "notice" in line]
+    assert len(notices) == 1 and "spend cap" in notices[0]
+
+
+def test_state_reward_and_sampling_options_run(tmp_path):
+    cfg = tiny_config(**{"reward.input": "state", "loop.sampling": "state-diverse", "loop.method": "bt-kwise"})
+    summary = train(cfg, tmp_path)
+    assert summary["labels"] == 8
+    cfg = tiny_config(**{"loop.sampling": "entropy", "loop.k": 4})
+    summary = train(cfg, tmp_path / "entropy")
+    assert summary["labels"] == 8

@@ -270,10 +270,16 @@ def paper_preset() -> TrainConfig:
 
 
 def quickstart_preset() -> TrainConfig:
-    """Small and CPU-friendly: state-based SAC on a learned image reward at 64x64, a few thousand steps."""
+    """Small and CPU-friendly: PL (K=4, M=8) on Door Close, a 64x64 image reward, 30,000 steps.
+
+    Door Close rather than Drawer Open: the simulated teacher ranks by the door's
+    angle, which the warm-up's exploration already moves, so labels carry signal
+    from the first feedback iteration.  Drawer Open's progress stays at zero until
+    the gripper pulls the handle, which 30,000 steps of exploration rarely do.
+    """
     return TrainConfig(
         preset="quickstart",
-        env=EnvConfig(task="drawer-open", image_size=96),
+        env=EnvConfig(task="door-close", image_size=96),
         teacher=TeacherConfig(kind="sim"),
         reward=RewardConfig(image_size=64, ensemble_size=3, epochs=25, inference_batch_size=1024),
         sac=SACConfig(hidden=(256, 256), batch_size=256, updates_per_step=1.0),
@@ -358,7 +364,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
 
     r = cfg.reward
     _choice("reward.input", r.input, REWARD_INPUTS)
-    _at_least("reward.image_size", r.image_size, 16)
+    if r.input == "image":
+        # The paper CNN's four strided convolutions need at least 47 pixels a side.
+        _at_least("reward.image_size", r.image_size, 47)
     _at_least("reward.ensemble_size", r.ensemble_size, 1)
     _at_least("reward.lr", r.lr, 1e-12, integer=False)
     _at_least("reward.batch_size", r.batch_size, 1)

@@ -33,21 +33,15 @@ import torch
 from rankrl import feedback
 from rankrl.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from rankrl.config import TrainConfig, validate
+from rankrl.devices import resolve_device
 from rankrl.evaluation import EvalResult, evaluate, write_video
 from rankrl.runlog import RunLog
+from rankrl.rl.entropy import intrinsic_batch
 from rankrl.teachers.base import summarize
 
 PHASES = ("env", "render", "teacher", "reward_train", "relabel", "sac", "eval", "checkpoint")
 EVAL_SEED_OFFSET = 1_000_003
 """Evaluation episodes use seeds far from the training episodes' seeds."""
-
-
-def resolve_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise RuntimeError("device 'cuda' was asked for but torch sees no CUDA device; use 'auto' or 'cpu'")
-    return torch.device(name)
 
 
 def default_run_dir(cfg: TrainConfig) -> Path:
@@ -94,7 +88,7 @@ class Trainer:
         self.method = cfg.loop.method
         self.seed = cfg.loop.seed
         self.n_iterations = cfg.iterations
-        self.device = resolve_device(cfg.sac.device)
+        self.device = resolve_device(cfg.sac.device, "sac.device")
         random.seed(self.seed)
         np.random.seed(self.seed % 2**32)
         torch.manual_seed(self.seed)
@@ -309,12 +303,11 @@ class Trainer:
             return {}
         source = "gt" if self.method == "oracle" else "learned"
         with self.timer("sac"):
-            all_states = self.buffer.state_tensor() if warmup else None
             for _ in range(n_updates):
-                batch = self.buffer.sample(cfg.sac.batch_size, self.sample_gen, reward=source)
-                if warmup:
-                    # PEBBLE: the intrinsic reward of reaching a state novel to the buffer.
-                    batch = batch.with_reward(self.entropy(batch.next_obs, all_states))
+                if warmup:  # PEBBLE: the intrinsic reward of reaching a state novel to the buffer
+                    batch = intrinsic_batch(self.buffer, cfg.sac.batch_size, self.sample_gen, self.entropy)
+                else:
+                    batch = self.buffer.sample(cfg.sac.batch_size, self.sample_gen, reward=source)
                 self.sac.update(batch)
             metrics = self.sac.metrics()
         return metrics

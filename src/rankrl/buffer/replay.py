@@ -35,6 +35,7 @@ import torch
 from torch import Tensor
 
 from rankrl.config import ConfigError
+from rankrl.devices import resolve_device
 
 if TYPE_CHECKING:  # frames.py is another part; the buffer only calls FrameStore.put
     from rankrl.buffer.frames import FrameStore
@@ -65,18 +66,6 @@ class Batch:
         return replace(self, reward=reward)
 
 
-def _resolve_device(device: str | torch.device) -> torch.device:
-    if isinstance(device, torch.device):
-        return device
-    if device == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("buffer device", device, "'cpu' or 'auto' (CUDA is not available here)")
-    if device not in ("cpu", "cuda"):
-        raise ConfigError("buffer device", device, "one of ['auto', 'cpu', 'cuda']")
-    return torch.device(device)
-
-
 class ReplayBuffer:
     """Fixed-capacity FIFO buffer of transitions (see the module docstring)."""
 
@@ -95,7 +84,7 @@ class ReplayBuffer:
         self.obs_dim = int(obs_dim)
         self.act_dim = int(act_dim)
         self.frame_store = frame_store
-        self.device = _resolve_device(device)
+        self.device = resolve_device(device, "buffer device")
         widths = {
             "obs": self.obs_dim,
             "action": self.act_dim,

@@ -24,6 +24,8 @@ The nominal joint ranges are exceeded in practice, so every value is clipped.
 
 from __future__ import annotations
 
+import abc
+
 import math
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -137,7 +139,7 @@ def _clip01(value: float) -> float:
     return min(max(float(value), 0.0), 1.0) + 0.0  # "+ 0.0" turns -0.0 into 0.0
 
 
-class Progress:
+class Progress(abc.ABC):
     """Ground-truth task progress in [0, 1] for one Meta-World environment.
 
     Call :meth:`reset` after every environment reset, then :meth:`__call__`
@@ -148,8 +150,9 @@ class Progress:
         """Record what the signal needs from the reset state; return the progress there."""
         return self(env, None)
 
+    @abc.abstractmethod
     def __call__(self, env: Any, info: dict[str, Any] | None) -> float:
-        raise NotImplementedError
+        """Progress in [0, 1] of the current state."""
 
 
 class JointProgress(Progress):

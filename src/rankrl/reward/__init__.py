@@ -4,7 +4,7 @@ See ``docs/reward.md`` for the losses, the training protocol and the normalisati
 """
 
 from rankrl.reward.dataset import PairTable, PreferenceDataset, RankingTable
-from rankrl.reward.ensemble import RewardModel, resolve_device
+from rankrl.reward.ensemble import RewardModel
 from rankrl.reward.losses import (
     bradley_terry_nll,
     plackett_luce_log_prob,
@@ -29,5 +29,4 @@ __all__ = [
     "plackett_luce_log_prob",
     "plackett_luce_nll",
     "rank_break",
-    "resolve_device",
 ]

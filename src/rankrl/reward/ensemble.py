@@ -33,12 +33,12 @@ import torch
 from torch import nn
 
 from rankrl.config import (
-    DEVICES,
     NORMALIZATIONS,
     REWARD_INPUTS,
     ConfigError,
     RewardConfig,
 )
+from rankrl.devices import resolve_device
 from rankrl.reward.dataset import PreferenceDataset
 from rankrl.reward.nets import RewardCNN, RewardMLP, images_to_tensor, states_to_tensor
 from rankrl.reward.trainer import (
@@ -53,17 +53,6 @@ EVALUATIONS = ("loop", "vmap")
 _STD_FLOOR = 1e-6
 _CPU_CHUNK_PIXELS = 1 << 20
 _FORMAT = "rankrl-reward"
-
-
-def resolve_device(name: str) -> torch.device:
-    """``auto`` -> cuda when available, else cpu; ``cuda`` without CUDA is an error."""
-    if name not in DEVICES:
-        raise ConfigError("reward.device", name, f"one of {list(DEVICES)}")
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("reward.device", name, "'cpu' or 'auto' (CUDA is not available here)")
-    return torch.device(name)
 
 
 class RewardModel:
@@ -94,7 +83,7 @@ class RewardModel:
         self.config = config
         self.obs_dim = obs_dim
         self.seed = seed
-        self.device = resolve_device(config.device)
+        self.device = resolve_device(config.device, "reward.device")
         self.evaluation = evaluation
         self.members: list[nn.Module] = [self._new_member(i) for i in range(config.ensemble_size)]
         e = config.ensemble_size

@@ -6,6 +6,6 @@ from rankrl.rl.entropy import (
     intrinsic_batch,
     knn_distance,
 )
-from rankrl.rl.sac import SAC, resolve_device
+from rankrl.rl.sac import SAC
 
-__all__ = ["SAC", "RunningMeanStd", "StateEntropyReward", "intrinsic_batch", "knn_distance", "resolve_device"]
+__all__ = ["SAC", "RunningMeanStd", "StateEntropyReward", "intrinsic_batch", "knn_distance"]

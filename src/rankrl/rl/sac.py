@@ -43,7 +43,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.nn.utils import clip_grad_norm_
 
-from rankrl.config import DEVICES, ConfigError, SACConfig
+from rankrl.config import ConfigError, SACConfig
+from rankrl.devices import resolve_device
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 METRIC_NAMES = (
@@ -60,17 +61,6 @@ METRIC_NAMES = (
 
 
 # ----------------------------------------------------------------------------- pure functions
-
-
-def resolve_device(name: str) -> torch.device:
-    """``auto`` -> CUDA when available, else CPU."""
-    if name not in DEVICES:
-        raise ConfigError("sac.device", name, f"one of {list(DEVICES)}")
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("sac.device", name, "'cpu' or 'auto' (CUDA is not available here)")
-    return torch.device(name)
 
 
 def tanh_gaussian(mean: Tensor, log_std: Tensor, noise: Tensor) -> tuple[Tensor, Tensor]:
@@ -328,7 +318,7 @@ class SAC:
 
         self.config = config
         self.obs_dim, self.act_dim = obs_dim, act_dim
-        self.device = resolve_device(config.device)
+        self.device = resolve_device(config.device, "sac.device")
         self.target_entropy = float(-act_dim if config.target_entropy is None else config.target_entropy)
         self._init_gen = torch.Generator().manual_seed(seed)  # network (re)initialisation, on the CPU
         self._gen = torch.Generator(device=self.device).manual_seed(seed + 1)  # policy noise

@@ -1,0 +1,20 @@
+"""Device selection shared by SAC, the replay buffer and the reward model."""
+
+from __future__ import annotations
+
+import torch
+
+from rankrl.config import DEVICES, ConfigError
+
+
+def resolve_device(name: str | torch.device, field: str = "device") -> torch.device:
+    """``auto`` -> CUDA when available, else CPU; ``cuda`` without CUDA is a :class:`ConfigError` on ``field``."""
+    if isinstance(name, torch.device):
+        return name
+    if name not in DEVICES:
+        raise ConfigError(field, name, f"one of {list(DEVICES)}")
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(field, name, "'cpu' or 'auto' (CUDA is not available here)")
+    return torch.device(name)

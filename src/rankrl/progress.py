@@ -54,13 +54,14 @@ class TrainProgress:
             self._progress = None
 
 
-_BLOCKS = " ▁▂▃▄▅▆▇█"
+_BLOCKS = "▁▂▃▄▅▆▇█"
 
 
 def sparkline(values: list[float], lo: float = 0.0, hi: float = 1.0) -> str:
     """Unicode bars for values in [lo, hi]."""
     span = (hi - lo) or 1.0
-    return "".join(_BLOCKS[min(8, max(0, round((v - lo) / span * 8)))] for v in values)
+    top = len(_BLOCKS) - 1
+    return "".join(_BLOCKS[min(top, max(0, round((v - lo) / span * top)))] for v in values)
 
 
 def print_run_summary(run_dir: Any, summary: dict[str, Any], console: Optional[Console] = None) -> None:

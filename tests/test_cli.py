@@ -1,0 +1,73 @@
+"""The console script: subcommands, configuration from flags, and clear errors."""
+
+from __future__ import annotations
+
+import pytest
+
+from rankrl.cli import build_train_config, main, make_parser
+
+
+def _train_args(*argv):
+    args, extra = make_parser().parse_known_args(["train", *argv])
+    return args, extra
+
+
+def test_every_subcommand_is_registered(capsys):
+    with pytest.raises(SystemExit) as err:
+        main(["--help"])
+    assert err.value.code == 0
+    out = capsys.readouterr().out
+    for command in ("preview", "label", "train", "sweep", "report", "bench"):
+        assert command in out
+
+
+def test_shortcuts_then_dotted_overrides_on_a_preset():
+    args, extra = _train_args("--preset", "quickstart", "--task", "button-press", "--method", "bt-kwise",
+                              "--k", "5", "--m", "2", "--seed", "3", "--steps", "5000",
+                              "--loop.sampling", "state-diverse", "--teacher.beta", "4.0")
+    cfg = build_train_config(args, extra)
+    assert cfg.preset == "quickstart"
+    assert (cfg.env.task, cfg.loop.method, cfg.loop.k, cfg.loop.m, cfg.loop.seed) == ("button-press-v3", "bt-kwise", 5, 2, 3)
+    assert cfg.loop.total_steps == 5000 and cfg.loop.sampling == "state-diverse" and cfg.teacher.beta == 4.0
+    assert cfg.reward.image_size == 64  # the rest of the preset is kept
+
+
+def test_config_file_is_a_starting_point(tmp_path):
+    args, extra = _train_args("--preset", "quickstart", "--k", "3")
+    path = tmp_path / "config.json"
+    build_train_config(args, extra).save(path)
+    args, extra = _train_args("--config", str(path), "--m", "7")
+    cfg = build_train_config(args, extra)
+    assert (cfg.loop.k, cfg.loop.m) == (3, 7)
+
+
+@pytest.mark.parametrize(
+    "argv,field",
+    [
+        (["--k", "1"], "loop.k"),
+        (["--m", "0"], "loop.m"),
+        (["--steps", "-10"], "loop.total_steps"),
+        (["--task", "drawer-opn"], "env.task"),
+    ],
+)
+def test_bad_values_exit_2_naming_the_field(argv, field, capsys, tmp_path):
+    assert main(["train", "--preset", "quickstart", "--out", str(tmp_path / "x"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert field in err and "expected" in err
+    assert not (tmp_path / "x").exists()  # nothing was started or written
+
+
+def test_unknown_preset_and_method_list_the_choices(capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "--preset", "papr"])
+    assert "quickstart" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["train", "--method", "ppo"])
+    assert "bt-kwise" in capsys.readouterr().err
+
+
+def test_resume_takes_no_other_options(tmp_path, capsys):
+    assert main(["train", "--resume", str(tmp_path), "--k", "3"]) == 2
+    assert "no other options" in capsys.readouterr().err
+    assert main(["train", "--resume", str(tmp_path / "missing")]) == 2
+    assert "config.json" in capsys.readouterr().err

@@ -81,7 +81,12 @@ class RunLog:
             self._tb = SummaryWriter(str(self.run_dir / "tb"), purge_step=None)
         self._wandb = None
         if config.wandb:
-            import wandb  # optional extra: pip install 'rankrl[wandb]'
+            try:
+                import wandb
+            except ImportError as err:
+                from rankrl.config import ConfigError
+
+                raise ConfigError("log.wandb", True, "the wandb package: pip install 'rankrl[wandb]'") from err
 
             self._wandb = wandb.init(project=config.wandb_project, dir=str(self.run_dir), config=full_config, resume="allow")
 

@@ -87,8 +87,10 @@ def print_run_summary(run_dir: Any, summary: dict[str, Any], console: Optional[C
     if rows:
         console.print(f"success curve  {sparkline([r['success_rate'] for r in rows])}  (0-100%, one bar per evaluation)")
     tau = summary.get("reward_kendall_tau")
-    if tau is not None:
+    if tau is not None and tau == tau:  # NaN: every held-out frame has the same progress
         console.print(f"learned reward vs ground-truth progress: Kendall tau = {tau:.3f} (held-out buffer frames)")
+    elif summary.get("labels"):
+        console.print("learned reward vs ground-truth progress: Kendall tau undefined (held-out frames all show the same progress)")
     if summary.get("teacher_requests"):
         audit = summary.get("label_kendall_tau")
         audit_txt = f", label agreement tau = {audit:.3f}" if audit is not None else ""

@@ -292,7 +292,8 @@ class Trainer:
         if len(free) < 3:
             return None
         pick = np.sort(self.rng.choice(free, size=min(n, len(free)), replace=False))
-        return kendall_tau(self._predict_slots(pick), self.buffer.progress_of(pick))
+        tau = float(kendall_tau(self._predict_slots(pick), self.buffer.progress_of(pick)))
+        return None if tau != tau else tau  # NaN: the held-out frames all show the same progress
 
     # ------------------------------------------------------------------ SAC
 

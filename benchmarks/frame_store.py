@@ -40,22 +40,11 @@ def _rss_bytes() -> int:
 def realistic_frames(n: int, seed: int = 0) -> np.ndarray:
     """``n`` teacher frames of drawer-open (transparent robot, task camera), scripted then random actions."""
     from rankrl.config import EnvConfig
-    from rankrl.envs import make_env
+    from rankrl.envs.episodes import collect_frames
 
-    env = make_env("drawer-open", seed, EnvConfig(task="drawer-open", image_size=SIZE))
-    frames = []
-    obs, _ = env.reset()
-    t = 0
-    while len(frames) < n:
-        action = env.scripted_action(obs) if (t // 100) % 2 == 0 else env.action_space.sample()
-        obs, _, _, truncated, _ = env.step(action)
-        t += 1
-        if t % 2 == 0:
-            frames.append(env.render_frame())
-        if truncated:
-            obs, _ = env.reset()
-    env.close()
-    return np.stack(frames)
+    episodes = 2 * (n * 2 // 500 + 1)  # scripted episodes, then as many random ones
+    pool = collect_frames("drawer-open", seed, EnvConfig(task="drawer-open", image_size=SIZE), episodes, 2, 500)
+    return pool.frames[:n]
 
 
 def _rate(fn: Any, items: int, repeats: int) -> float:

@@ -42,21 +42,11 @@ SIZES = {"paper": (300, 300, 512), "quickstart": (96, 64, 1024)}
 
 def rendered_frames(n: int, size: int, seed: int = 0) -> np.ndarray:
     """``n`` drawer-open frames at ``size`` (task camera, transparent robot), scripted then random actions."""
-    from rankrl.envs import make_env
+    from rankrl.envs.episodes import collect_frames
 
-    env = make_env("drawer-open", seed, EnvConfig(task="drawer-open", image_size=size))
-    frames, t = [], 0
-    obs, _ = env.reset()
-    while len(frames) < n:
-        action = env.scripted_action(obs) if (t // 100) % 2 == 0 else env.action_space.sample()
-        obs, _, _, truncated, _ = env.step(action)
-        t += 1
-        if t % 3 == 0:
-            frames.append(env.render_frame())
-        if truncated:
-            obs, _ = env.reset()
-    env.close()
-    return np.stack(frames)
+    episodes = 2 * (n * 3 // 500 + 1)  # scripted episodes, then as many random ones
+    pool = collect_frames("drawer-open", seed, EnvConfig(task="drawer-open", image_size=size), episodes, 3, 500)
+    return pool.frames[:n]
 
 
 def _sync(device: torch.device) -> None:

@@ -7,7 +7,8 @@ from PIL import Image
 
 from rankrl.cli import main
 from rankrl.teachers.audit import true_ranking
-from rankrl.teachers.label import FramePool, sample_groups
+from rankrl.envs.episodes import FramePool
+from rankrl.teachers.label import sample_groups
 
 SMALL = ["--image-size", "48", "--episodes", "2", "--max-steps", "24", "--stride", "3"]
 

@@ -31,12 +31,19 @@ import numpy as np
 import torch
 
 from rankrl import feedback
+from rankrl.buffer.frames import FrameStore
+from rankrl.buffer.replay import ReplayBuffer
 from rankrl.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from rankrl.config import TrainConfig, validate
 from rankrl.devices import resolve_device
+from rankrl.envs import make_env
 from rankrl.evaluation import EvalResult, evaluate, write_video
+from rankrl.progress import TrainProgress
+from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau
+from rankrl.rl.entropy import StateEntropyReward, intrinsic_batch
+from rankrl.rl.sac import SAC
 from rankrl.runlog import RunLog
-from rankrl.rl.entropy import intrinsic_batch
+from rankrl.teachers import make_teacher
 from rankrl.teachers.base import summarize
 
 PHASES = ("env", "render", "teacher", "reward_train", "relabel", "sac", "eval", "checkpoint")
@@ -77,12 +84,6 @@ class Trainer:
     """Owns every part of one run and steps through its iterations."""
 
     def __init__(self, cfg: TrainConfig, run_dir: Path, resume: bool = False):
-        from rankrl.buffer.frames import FrameStore
-        from rankrl.buffer.replay import ReplayBuffer
-        from rankrl.envs import make_env
-        from rankrl.rl.entropy import StateEntropyReward
-        from rankrl.rl.sac import SAC
-
         self.cfg = validate(cfg)
         self.run_dir = Path(run_dir)
         self.method = cfg.loop.method
@@ -123,9 +124,6 @@ class Trainer:
         self.dataset = None
         self.teacher = None
         if self.uses_teacher:
-            from rankrl.reward import PreferenceDataset, RewardModel
-            from rankrl.teachers import make_teacher
-
             self.reward_model = RewardModel(cfg.reward, obs_dim=obs_dim, seed=self.seed)
             self.dataset = PreferenceDataset()
             self.teacher = make_teacher(cfg.teacher, cfg.env.task, self.seed, self.run_dir)
@@ -284,8 +282,6 @@ class Trainer:
 
     def _heldout_kendall(self, n: int = 512) -> Optional[float]:
         """Kendall tau of the learned reward against ground-truth progress, on frames no label used."""
-        from rankrl.reward import kendall_tau
-
         valid = self.buffer.valid_slots()
         labelled = self.dataset.uids()
         free = valid[~np.isin(self.buffer.slot_to_uid(valid), labelled)]
@@ -383,8 +379,6 @@ class Trainer:
                 episodes=int(row["episodes"]),
             )
         if self.uses_teacher:
-            from rankrl.reward import PreferenceDataset
-
             self.reward_model.load_state_dict(state["reward_model"])
             self.teacher.load_state_dict(state["teacher"])
             self.dataset = PreferenceDataset().load(ckpt / "dataset")
@@ -466,8 +460,6 @@ class Trainer:
         }
 
     def run(self, progress_bar: Optional[bool] = None) -> dict[str, Any]:
-        from rankrl.progress import TrainProgress
-
         show = self.cfg.log.progress_bar if progress_bar is None else progress_bar
         try:
             with TrainProgress(self.n_iterations, self.cfg.loop.total_steps, enabled=show) as bar:

@@ -130,7 +130,6 @@ class Trainer:
         self.timer = PhaseTimer()
         self.iteration = 0
         self.env_step = 0
-        self.label_counts = {"stored": 0, "discarded": 0, "abstained": 0, "ties": 0}
         self.last_eval: Optional[EvalResult] = None
         self.reward_metrics: dict[str, Any] = {}
         self.reward_fitted = False
@@ -233,8 +232,6 @@ class Trainer:
         stats = feedback.store_labels(
             self.method, queries, results, self.dataset, self._inputs, self.iteration, self.cfg.teacher.kind
         )
-        for key in self.label_counts:
-            self.label_counts[key] += getattr(stats, key)
         batch = summarize(results)
         audit = {k: batch[f"label_{k}"] for k in ("kendall_tau", "pairwise_accuracy", "top1_accuracy")}
         return {
@@ -340,7 +337,6 @@ class Trainer:
             "sac": self.sac.state_dict(),
             "entropy": self.entropy.state_dict(),
             "timer": dict(self.timer.total),
-            "label_counts": dict(self.label_counts),
             "reward_fitted": self.reward_fitted,
             "reward_metrics": self.reward_metrics,
             "last_eval": None if self.last_eval is None else self.last_eval.row(0, 0),
@@ -366,7 +362,6 @@ class Trainer:
         self.sac.load_state_dict(state["sac"])
         self.entropy.load_state_dict(state["entropy"])
         self.timer.total.update(state["timer"])
-        self.label_counts = dict(state["label_counts"])
         self.reward_fitted = state["reward_fitted"]
         self.reward_metrics = state["reward_metrics"]
         if state["last_eval"] is not None:
@@ -414,7 +409,7 @@ class Trainer:
         line["env_step"] = self.env_step
         if self.uses_teacher:
             line["teacher"] = self.teacher.counters()
-            line["dataset"] = {"labels": len(self.dataset), **self.label_counts}
+            line["dataset"] = {"labels": len(self.dataset)}
         last = self.iteration + 1 == self.n_iterations
         if (self.iteration + 1) % cfg.eval.every_iterations == 0 or last:
             video = cfg.log.video_every > 0 and ((self.iteration + 1) % cfg.log.video_every == 0 or last)
@@ -447,8 +442,8 @@ class Trainer:
             "input_tokens": counters.get("input_tokens", 0),
             "output_tokens": counters.get("output_tokens", 0),
             "estimated_cost": counters.get("estimated_cost", 0.0),
-            "discarded_queries": self.label_counts["discarded"],
-            "abstained_queries": self.label_counts["abstained"],
+            "discarded_queries": counters.get("discarded_queries", 0),
+            "abstained_queries": counters.get("abstained_queries", 0),
             "labels": len(self.dataset) if self.dataset is not None else 0,
             "label_kendall_tau": counters.get("label_kendall_tau"),
             "label_pairwise_accuracy": counters.get("label_pairwise_accuracy"),

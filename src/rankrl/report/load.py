@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 import pandas as pd
@@ -91,15 +91,21 @@ def _check_unique(runs: pd.DataFrame, where: str) -> None:
         )
 
 
+def _read_csv(path: Path, flag: str, columns: Sequence[str]) -> pd.DataFrame:
+    """Read a CSV given with ``flag``, checking that it exists and has ``columns``."""
+    if not path.is_file():
+        raise ConfigError(flag, str(path), "an existing CSV file")
+    frame = pd.read_csv(path)
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise ConfigError(f"{path.name}: columns", list(frame.columns), f"the columns {list(columns)} (missing {missing})")
+    return frame
+
+
 def read_results_csv(path: str | Path) -> pd.DataFrame:
     """A CSV in final_success.csv format (success as a fraction 0-1) -> normalised runs."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError("--from-csv", str(path), "an existing CSV file")
-    frame = pd.read_csv(path)
-    missing = [c for c in RESULT_COLUMNS if c not in frame.columns]
-    if missing:
-        raise ConfigError(f"{path.name}: columns", list(frame.columns), f"the columns {RESULT_COLUMNS} (missing {missing})")
+    frame = _read_csv(path, "--from-csv", RESULT_COLUMNS)
     frame["final_success"] = pd.to_numeric(frame["final_success"], errors="raise").astype(float)
     values = frame["final_success"]
     if values.isna().any() or (values < 0).any() or (values > 1).any():
@@ -112,13 +118,7 @@ def read_results_csv(path: str | Path) -> pd.DataFrame:
 
 def read_curves_csv(path: str | Path) -> pd.DataFrame:
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError("--curves-csv", str(path), "an existing CSV file")
-    frame = pd.read_csv(path)
-    missing = [c for c in CURVE_COLUMNS if c not in frame.columns]
-    if missing:
-        raise ConfigError(f"{path.name}: columns", list(frame.columns), f"the columns {CURVE_COLUMNS} (missing {missing})")
-    return normalise(frame, path.name)
+    return normalise(_read_csv(path, "--curves-csv", CURVE_COLUMNS), path.name)
 
 
 def _run_row(run_dir: Path, success_key: str) -> tuple[dict, pd.DataFrame]:

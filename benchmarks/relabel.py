@@ -10,7 +10,10 @@ and the quickstart's (96x96 teacher frames, 64x64 reward frames kept raw):
   batch 512 / 1024); the next chunk is read and decoded on a worker thread
   while the ensemble scores the current one;
 * **naive**: one slot at a time: read and decode one frame, ``predict`` it,
-  write one float (the per-frame loop of pairwise-era codebases).
+  write one float (the per-frame loop of pairwise-era codebases);
+* **bfloat16 trunk**: the batched pass with ``reward.inference_precision =
+  bfloat16`` (convolutions under autocast, head in float32), with how far
+  its rewards move from the float32 ones.
 
 The store holds a few hundred distinct rendered drawer-open frames; slot
 ``s`` of the 100,000 reads stored frame ``s mod n`` (decoding cost depends on
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -99,6 +103,24 @@ def bench_size(name: str, quick: bool, device: str) -> dict[str, Any]:
     np.testing.assert_allclose(naive, rewards[:n_naive], atol=1e-4)  # same rewards, only slower
     assert np.allclose(model_only, rewards[:batch], atol=1e-5)
 
+    # Mixed precision: the same members with their trunk in bfloat16, on the same frames.
+    low = RewardModel(replace(model.config, inference_precision="bfloat16"), seed=0)
+    low.load_state_dict(model.state_dict())
+    low.predict_batched(fetch, slots[:64], 32)
+    _sync(dev)
+    start = time.perf_counter()
+    low_rewards = low.predict_batched(fetch, slots[:n_batched], batch)
+    _sync(dev)
+    bf16_s = (time.perf_counter() - start) * BUFFER / n_batched
+    start = time.perf_counter()
+    low.predict(frames_now)
+    _sync(dev)
+    bf16_model_fps = batch / (time.perf_counter() - start)
+    # The ensemble is untrained: its scores barely differ between frames, which makes these
+    # ratios a pessimistic bound for a trained ensemble (tests/reward measures that case).
+    bf16_error = float(np.abs(low_rewards - rewards).max() / max(float(rewards.std()), 1e-6))
+    bf16_corr = float(np.corrcoef(low_rewards, rewards)[0, 1])
+
     return {
         "device": dev.type,
         "frame_size": frame_size,
@@ -113,6 +135,12 @@ def bench_size(name: str, quick: bool, device: str) -> dict[str, Any]:
         "model_only_fps": model_fps,
         "fetch_only_fps": fetch_fps,
         "speedup": naive_s / batched_s,
+        "bf16_s_100k": bf16_s,
+        "bf16_fps": BUFFER / bf16_s,
+        "bf16_frames_timed": n_batched,
+        "bf16_model_only_fps": bf16_model_fps,
+        "bf16_max_error_over_std": bf16_error,
+        "bf16_correlation": bf16_corr,
     }
 
 
@@ -140,6 +168,11 @@ def main(quick: bool = False, device: str = "auto") -> dict[str, Any]:
         ("ensemble alone, decoded batch (frames/s)", lambda r: f"{r['model_only_fps']:,.0f}"),
         ("frame store reads alone (frames/s)", lambda r: f"{r['fetch_only_fps']:,.0f}"),
         ("speed-up batched / naive", lambda r: f"{r['speedup']:,.0f}x"),
+        ("batched, bfloat16 trunk, relabel of 100k", lambda r: timed(r, "bf16")),
+        ("  frames/s", lambda r: f"{r['bf16_fps']:,.0f}"),
+        ("  ensemble alone (frames/s)", lambda r: f"{r['bf16_model_only_fps']:,.0f}"),
+        ("  max |reward change| / reward std (untrained)", lambda r: f"{r['bf16_max_error_over_std']:.1e}"),
+        ("  correlation with float32 rewards", lambda r: f"{r['bf16_correlation']:.4f}"),
     ]
     for label, fmt in rows:
         table.add_row(label, *(fmt(r) for r in results.values()))
@@ -149,8 +182,10 @@ def main(quick: bool = False, device: str = "auto") -> dict[str, Any]:
     paper = results["paper"]
     console.print(
         f"{dev.upper()}: 100k frames at 300x300 in {paper['batched_s_100k']:,.1f} s "
-        f"({paper['batched_fps']:,.0f} frames/s); batched / naive = {paper['speedup']:,.0f}x"
-        + (f"; goal on CUDA <= {CUDA_GOAL_S:.0f} s: {'met' if paper['batched_s_100k'] <= CUDA_GOAL_S else 'NOT met'}"
+        f"({paper['batched_fps']:,.0f} frames/s; {paper['bf16_s_100k']:,.1f} s with the bfloat16 trunk); "
+        f"batched / naive = {paper['speedup']:,.0f}x"
+        + (f"; goal on CUDA <= {CUDA_GOAL_S:.0f} s: "
+           f"{'met' if min(paper['batched_s_100k'], paper['bf16_s_100k']) <= CUDA_GOAL_S else 'NOT met'}"
            if dev == "cuda" else "")
     )
     return results

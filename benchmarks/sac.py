@@ -31,7 +31,7 @@ import torch
 
 from rankrl.buffer.replay import Batch, ReplayBuffer
 from rankrl.config import SACConfig
-from rankrl.rl.sac import SAC
+from rankrl.rl.sac import SAC, matmul_precision
 
 OBS_DIM, ACT_DIM, HIDDEN, BATCH = 39, 4, (256, 256, 256), 512
 
@@ -67,8 +67,13 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def matmul_rate(device: torch.device, quick: bool) -> dict[str, float]:
-    """FLOP/s of torch.mm on large float32 matrices, and on the update's own layer shape."""
+def matmul_rate(device: torch.device, quick: bool, precision: str = "highest") -> dict[str, float]:
+    """FLOP/s of torch.mm on large float32 matrices, and on the update's own layer shape, at a matmul precision."""
+    with matmul_precision(precision):
+        return _matmul_rate(device, quick)
+
+
+def _matmul_rate(device: torch.device, quick: bool) -> dict[str, float]:
     rates = {}
     n = 4096 if device.type == "cuda" else (1536 if quick else 2048)
     for name, (m, k, p) in {"large": (n, n, n), "layer": (BATCH, 256, 256)}.items():
@@ -106,7 +111,8 @@ def _random_transitions(n: int, seed: int = 0) -> dict[str, np.ndarray]:
 def make_rankrl(device: torch.device, data: dict[str, np.ndarray], **kwargs: Any) -> Callable[[int], None]:
     """A function running N rankrl updates (sample + update) on a filled buffer."""
     compile_ = kwargs.pop("compile", False)
-    config = SACConfig(hidden=HIDDEN, batch_size=BATCH, device=device.type, compile=compile_)
+    precision = kwargs.pop("matmul_precision", "highest")
+    config = SACConfig(hidden=HIDDEN, batch_size=BATCH, device=device.type, compile=compile_, matmul_precision=precision)
     sac = SAC(OBS_DIM, ACT_DIM, config, -np.ones(ACT_DIM), np.ones(ACT_DIM), seed=0, **kwargs)
     buffer = ReplayBuffer(len(data["obs"]), OBS_DIM, ACT_DIM, device=device)
     for i in range(len(data["obs"])):
@@ -122,8 +128,11 @@ def make_rankrl(device: torch.device, data: dict[str, np.ndarray], **kwargs: Any
     return run
 
 
-def make_sb3(device: torch.device, data: dict[str, np.ndarray]) -> Callable[[int], None]:
-    """A function running N Stable-Baselines3 SAC updates (``model.train``) on a filled buffer."""
+def make_sb3(device: torch.device, data: dict[str, np.ndarray], precision: str = "highest") -> Callable[[int], None]:
+    """A function running N Stable-Baselines3 SAC updates (``model.train``) on a filled buffer.
+
+    ``precision`` is torch's float32 matmul precision during the updates (SB3 has no setting of its own).
+    """
     import gymnasium as gym
     from stable_baselines3 import SAC as SB3SAC
     from stable_baselines3.common.logger import Logger
@@ -164,7 +173,8 @@ def make_sb3(device: torch.device, data: dict[str, np.ndarray]) -> Callable[[int
     rb.pos, rb.full = 0, True
 
     def run(n_updates: int) -> None:
-        model.train(gradient_steps=n_updates, batch_size=BATCH)
+        with matmul_precision(precision):
+            model.train(gradient_steps=n_updates, batch_size=BATCH)
         _sync(device)
 
     return run
@@ -198,7 +208,9 @@ def path_difference(device: torch.device, fast: dict[str, Any], n: int = 10) -> 
     """Largest |parameter difference| between a fast path and the plain path after n updates from one seed."""
     config = SACConfig(hidden=HIDDEN, batch_size=BATCH, device=device.type)
     kwargs = dict(fast)
-    fast_config = replace(config, compile=kwargs.pop("compile", False))
+    fast_config = replace(
+        config, compile=kwargs.pop("compile", False), matmul_precision=kwargs.pop("matmul_precision", "highest")
+    )
     plain = SAC(OBS_DIM, ACT_DIM, config, -np.ones(ACT_DIM), np.ones(ACT_DIM), seed=0, fused_critics=False, cuda_graphs=False)
     other = SAC(OBS_DIM, ACT_DIM, fast_config, -np.ones(ACT_DIM), np.ones(ACT_DIM), seed=0, **kwargs)
     data = _random_transitions(BATCH * n, seed=1)
@@ -220,6 +232,13 @@ def path_difference(device: torch.device, fast: dict[str, Any], n: int = 10) -> 
 # ----------------------------------------------------------------------------- main
 
 
+def reduced_precision(device: torch.device) -> str | None:
+    """The faster float32 matmul precision this device offers (TF32 on CUDA, bfloat16 on CPUs with it), or None."""
+    if device.type == "cuda":
+        return "high" if torch.cuda.get_device_capability(device) >= (8, 0) else None
+    return "medium" if torch.backends.mkldnn.is_available() and torch.ops.mkldnn._is_mkldnn_bf16_supported() else None
+
+
 def main(quick: bool = False) -> dict[str, Any]:
     from rich.console import Console
     from rich.table import Table
@@ -239,56 +258,84 @@ def main(quick: bool = False) -> dict[str, Any]:
         variants["rankrl (unfused critics)"] = {"fused_critics": False}
         if not quick:
             variants["rankrl compile"] = {"compile": True}
+    fastest_plain = "rankrl CUDA graphs" if device.type == "cuda" else "rankrl (fused critics)"
+    precisions = ["highest"] + ([p] if (p := reduced_precision(device)) else [])
 
-    runs = {name: make_rankrl(device, data, **dict(kw)) for name, kw in variants.items()}
-    runs["Stable-Baselines3"] = make_sb3(device, data)
+    # Every learner at every precision, SB3 included, timed interleaved in one pool.
+    runs: dict[str, Callable[[int], None]] = {}
+    learners: dict[str, tuple[str, str]] = {}  # run name -> (learner, precision)
+    for precision in precisions:
+        suffix = "" if precision == "highest" else f", {precision}"
+        for name, kw in variants.items():
+            if precision != "highest" and name != fastest_plain:
+                continue
+            runs[name + suffix] = make_rankrl(device, data, **kw, matmul_precision=precision)
+            learners[name + suffix] = (name, precision)
+        runs["Stable-Baselines3" + suffix] = make_sb3(device, data, precision)
+        learners["Stable-Baselines3" + suffix] = ("Stable-Baselines3", precision)
     rates = best_rate(runs, n, repeats)
-    mm = matmul_rate(device, quick)
+    mm = {precision: matmul_rate(device, quick, precision) for precision in precisions}
     flops = update_flops(OBS_DIM, ACT_DIM, HIDDEN, BATCH)
-    floor_s = flops["rankrl"] / mm["large"]
+    floor_s = {precision: flops["rankrl"] / mm[precision]["large"] for precision in precisions}
     diffs = {name: path_difference(device, kw) for name, kw in variants.items() if not is_plain(kw, device)}
-
-    sb3 = rates["Stable-Baselines3"]
-    rankrl_names = [name for name in rates if name != "Stable-Baselines3"]
-    best_name = max(rankrl_names, key=rates.get)
-    ours = rates[best_name]
+    for precision in precisions[1:]:
+        diffs[f"{fastest_plain}, {precision}"] = path_difference(device, {**variants[fastest_plain], "matmul_precision": precision})
 
     device_name = torch.cuda.get_device_name(device) if device.type == "cuda" else (platform.processor() or platform.machine())
     table = Table(title=f"SAC update throughput, batch {BATCH}, 3x256, {device.type} ({device_name}), {torch.get_num_threads()} threads")
-    for col in ("learner", "updates/s", "ms/update", "x SB3", "x floor time", "max |dθ| vs plain"):
-        table.add_column(col, justify="right" if col != "learner" else "left")
-    for name, rate in rates.items():
-        diff = diffs.get(name)
-        table.add_row(
-            name,
-            f"{rate:.1f}",
-            f"{1e3 / rate:.2f}",
-            f"{rate / sb3:.2f}",
-            f"{(1.0 / rate) / floor_s:.2f}",
-            "-" if diff is None else f"{diff:.1e}",
-        )
-    table.add_row("FLOP floor", f"{1.0 / floor_s:.1f}", f"{1e3 * floor_s:.2f}", f"{(1.0 / floor_s) / sb3:.2f}", "1.00", "-")
-    console = Console(width=130)
+    for col in ("learner", "matmul precision", "updates/s", "ms/update", "x SB3 (same precision)", "x floor time", "max |dθ| vs plain"):
+        table.add_column(col, justify="left" if col in ("learner", "matmul precision") else "right")
+    per_precision: dict[str, dict[str, Any]] = {}
+    for precision in precisions:
+        names = [name for name, (_, p) in learners.items() if p == precision]
+        sb3 = next(rates[name] for name in names if learners[name][0] == "Stable-Baselines3")
+        ours = {name: rates[name] for name in names if learners[name][0] != "Stable-Baselines3"}
+        best = max(ours, key=ours.get)
+        per_precision[precision] = {
+            "best": best,
+            "speedup_vs_sb3": ours[best] / sb3,
+            "time_over_floor": (1.0 / ours[best]) / floor_s[precision],
+            "floor_updates_per_s": 1.0 / floor_s[precision],
+        }
+        for name in names:
+            diff = diffs.get(name)
+            table.add_row(
+                learners[name][0],
+                precision,
+                f"{rates[name]:.1f}",
+                f"{1e3 / rates[name]:.2f}",
+                f"{rates[name] / sb3:.2f}",
+                f"{(1.0 / rates[name]) / floor_s[precision]:.2f}",
+                "-" if diff is None else f"{diff:.1e}",
+            )
+        table.add_row("FLOP floor", precision, f"{1.0 / floor_s[precision]:.1f}", f"{1e3 * floor_s[precision]:.2f}",
+                      f"{(1.0 / floor_s[precision]) / sb3:.2f}", "1.00", "-")
+    console = Console(width=150)
     console.print(table)
-    console.print(
-        f"FLOPs per update: rankrl {flops['rankrl'] / 1e9:.2f} G, SB3 {flops['sb3'] / 1e9:.2f} G; "
-        f"torch.mm rate {mm['large'] / 1e9:.0f} GFLOP/s (large), {mm['layer'] / 1e9:.0f} GFLOP/s ({BATCH}x256x256)"
-    )
+    for precision in precisions:
+        console.print(
+            f"torch.mm at {precision}: {mm[precision]['large'] / 1e9:.0f} GFLOP/s (large), "
+            f"{mm[precision]['layer'] / 1e9:.0f} GFLOP/s ({BATCH}x256x256)"
+        )
+    console.print(f"FLOPs per update: rankrl {flops['rankrl'] / 1e9:.2f} G, SB3 {flops['sb3'] / 1e9:.2f} G")
     goal = "≥ 5x SB3" if device.type == "cuda" else "≥ 1.5x SB3 or ≤ 1.3x floor"
-    console.print(
-        f"[bold]ratio: {best_name} / SB3 = {ours / sb3:.2f}x; time / floor = {(1.0 / ours) / floor_s:.2f}x[/bold] (goal {goal})"
-    )
+    for precision, result in per_precision.items():
+        console.print(
+            f"[bold]ratio at {precision}: {result['best']} / SB3 = {result['speedup_vs_sb3']:.2f}x; "
+            f"time / floor = {result['time_over_floor']:.2f}x[/bold] (goal {goal})"
+        )
+    headline = per_precision[precisions[-1]]
     return {
         "device": device.type,
         "device_name": device_name,
         "threads": torch.get_num_threads(),
         "updates_per_s": rates,
-        "best": best_name,
-        "speedup_vs_sb3": ours / sb3,
+        "best": headline["best"],
+        "speedup_vs_sb3": headline["speedup_vs_sb3"],
+        "time_over_floor": headline["time_over_floor"],
+        "per_precision": per_precision,
         "flops_per_update": flops,
         "matmul_flops_per_s": mm,
-        "floor_updates_per_s": 1.0 / floor_s,
-        "time_over_floor": (1.0 / ours) / floor_s,
         "max_param_diff_vs_plain": diffs,
     }
 

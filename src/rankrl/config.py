@@ -28,6 +28,8 @@ ROBOT_VISIBILITY = ("transparent", "ghost", "visible")
 REWARD_INPUTS = ("image", "state")
 NORMALIZATIONS = ("zscore", "minmax", "none")
 DEVICES = ("auto", "cpu", "cuda")
+MATMUL_PRECISIONS = ("highest", "high", "medium")
+INFERENCE_PRECISIONS = ("float32", "bfloat16")
 ROTATIONS = (0, 90, 180, 270)
 IMAGE_DETAILS = ("original", "high", "low", "auto")
 REASONING_EFFORTS = ("none", "minimal", "low", "medium", "high")
@@ -80,6 +82,10 @@ class RewardConfig:
     reward_clip: float = 5.0
     """Learned rewards are clipped to [-reward_clip, reward_clip] after normalisation."""
     inference_batch_size: int = 512
+    inference_precision: str = "float32"
+    """Relabelling and query scoring: ``float32``, or ``bfloat16`` for the network's trunk (its
+    convolutions, or the MLP's hidden layers) under autocast, the head in float32.  Training
+    stays float32.  bfloat16 moves rewards by about 1e-3; see docs/reward.md."""
     normalization: str = "zscore"
     """How learned rewards are normalised before SAC: ``zscore``, ``minmax`` or ``none``."""
     mlp_hidden: tuple[int, ...] = (256, 256, 256)
@@ -157,7 +163,12 @@ class SACConfig:
     device: str = "auto"
     log_every: int = 100
     compile: bool = False
-    """torch.compile the update (helps on CUDA; see benchmarks/sac.py)."""
+    """torch.compile the update (no faster on CPU, see benchmarks/sac.py; offered for CUDA)."""
+    matmul_precision: str = "highest"
+    """float32 matmuls in SAC, as in ``torch.set_float32_matmul_precision``: ``highest`` is exact
+    float32; ``high`` allows TF32 on CUDA; ``medium`` also allows bfloat16 products with float32
+    accumulation (CUDA, and CPUs with AMX or AVX512-BF16, about 1.5x faster updates).  Weights,
+    optimiser state and losses stay float32.  See docs/sac.md."""
 
 
 @dataclass
@@ -376,6 +387,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("reward.reward_clip", r.reward_clip, 1e-6, integer=False)
     _at_least("reward.inference_batch_size", r.inference_batch_size, 1)
     _choice("reward.normalization", r.normalization, NORMALIZATIONS)
+    _choice("reward.inference_precision", r.inference_precision, INFERENCE_PRECISIONS)
     _choice("reward.device", r.device, DEVICES)
 
     s = cfg.sac
@@ -387,6 +399,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("sac.target_update_every", s.target_update_every, 1)
     _at_least("sac.log_every", s.log_every, 1)
     _choice("sac.device", s.device, DEVICES)
+    _choice("sac.matmul_precision", s.matmul_precision, MATMUL_PRECISIONS)
     if not s.hidden or any((not isinstance(h, int)) or h < 1 for h in s.hidden):
         raise ConfigError("sac.hidden", s.hidden, "a non-empty list of positive layer widths")
 

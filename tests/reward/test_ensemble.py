@@ -284,6 +284,37 @@ def test_vmap_evaluation_matches_the_member_loop(input_kind):
     np.testing.assert_allclose(vmap.member_scores(x, normalized=False), loop.member_scores(x, normalized=False), atol=1e-5)
 
 
+@pytest.mark.parametrize("evaluation", ["loop", "vmap"])
+def test_bfloat16_inference_stays_close_to_float32_and_training_is_untouched(fitted, heldout, evaluation):
+    low = RewardModel(_state_config(inference_precision="bfloat16"), obs_dim=D, seed=0, evaluation=evaluation)
+    low.load_state_dict(fitted.state_dict())
+    exact, approx = fitted.predict(heldout[0]), low.predict(heldout[0])
+    assert approx.dtype == np.float32
+    # Measured: at most 4% of the rewards' spread, correlation 0.99996.
+    assert np.abs(approx - exact).max() < 0.1 * exact.std()
+    assert np.corrcoef(approx, exact)[0, 1] > 0.9995
+    assert not np.array_equal(approx, exact)  # the trunk really ran in bfloat16
+
+    # Fitting never runs in bfloat16: the same seed learns the same weights.
+    twin = RewardModel(_state_config(inference_precision="bfloat16"), obs_dim=D, seed=0)
+    twin.fit(_ranking_dataset(30), "pl")
+    reference = RewardModel(_state_config(), obs_dim=D, seed=0)
+    reference.fit(_ranking_dataset(30), "pl")
+    for a, b in zip(twin.members, reference.members):
+        for pa, pb in zip(a.parameters(), b.parameters()):
+            assert torch.equal(pa, pb)
+
+
+def test_bfloat16_inference_of_the_cnn_keeps_the_frame_order():
+    frames = np.random.default_rng(0).integers(0, 256, (40, 48, 48, 3), np.uint8)
+    exact = RewardModel(RewardConfig(image_size=48, device="cpu"), seed=5).member_scores(frames, normalized=False)
+    low = RewardModel(RewardConfig(image_size=48, device="cpu", inference_precision="bfloat16"), seed=5)
+    approx = low.member_scores(frames, normalized=False)
+    for e, a in zip(exact, approx):
+        assert np.abs(a - e).max() < 0.1 * e.std()  # measured: at most 2.5%
+        assert np.corrcoef(a, e)[0, 1] > 0.9995
+
+
 def test_state_dict_round_trips_through_torch_save(fitted, heldout, tmp_path):
     torch.save(fitted.state_dict(), tmp_path / "reward.pt")
     restored = RewardModel(_state_config(), obs_dim=D, seed=123)
@@ -297,6 +328,8 @@ def test_state_dict_round_trips_through_torch_save(fitted, heldout, tmp_path):
 
 
 def test_bad_configuration_is_reported_with_choices():
+    with pytest.raises(ConfigError, match=r"reward.inference_precision.*float32.*bfloat16"):
+        RewardModel(_state_config(inference_precision="float16"), obs_dim=D)
     with pytest.raises(ConfigError, match="reward.normalization"):
         RewardModel(_state_config(normalization="rank"), obs_dim=D)
     with pytest.raises(ConfigError, match="reward.input"):

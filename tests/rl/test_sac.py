@@ -420,6 +420,52 @@ def test_fused_and_unfused_critics_give_the_same_updates():
     assert_all_close(snapshot(fused), snapshot(plain), rtol=1e-4, atol=1e-6)
 
 
+def precision_state() -> tuple[str, str, str]:
+    return (
+        torch.get_float32_matmul_precision(),
+        torch.backends.mkldnn.matmul.fp32_precision,
+        torch.backends.cuda.matmul.fp32_precision,
+    )
+
+
+def test_medium_matmul_precision_stays_close_to_exact_and_leaves_torch_as_it_was():
+    exact = SAC(OBS, ACT, small_config(), LOW, HIGH, seed=3)
+    medium = SAC(OBS, ACT, small_config(matmul_precision="medium"), LOW, HIGH, seed=3)
+    start = snapshot(exact)
+    before = precision_state()
+    for step in range(5):
+        exact.update(make_batch(step))
+        medium.update(make_batch(step))
+    assert precision_state() == before
+    medium.act(np.zeros(OBS, np.float32))
+    assert precision_state() == before
+    # bfloat16 products carry 8 mantissa bits; the two paths part by a few percent of how far
+    # the updates moved each tensor (measured: at most 4%).
+    for a, b, a0 in zip(snapshot(exact), snapshot(medium), start):
+        assert float((a - b).abs().sum()) <= 0.1 * float((a - a0).abs().sum())
+    me, mm = exact.metrics(), medium.metrics()
+    assert mm["critic_loss"] == pytest.approx(me["critic_loss"], rel=2e-2)
+    assert mm["q"] == pytest.approx(me["q"], rel=2e-2, abs=1e-3)
+
+
+def test_matmul_precision_is_restored_even_when_the_update_raises():
+    sac = SAC(OBS, ACT, small_config(matmul_precision="medium"), LOW, HIGH, seed=0)
+    before = precision_state()
+    batch = make_batch(0)
+    with pytest.raises(ValueError):
+        sac.update(batch.with_reward(batch.reward[:, None]))
+    assert precision_state() == before
+
+
+def test_bad_matmul_precision_is_a_config_error():
+    from rankrl.config import get_preset, validate
+
+    cfg = get_preset("quickstart")
+    cfg.sac.matmul_precision = "low"
+    with pytest.raises(ConfigError, match=r"sac.matmul_precision.*highest.*high.*medium"):
+        validate(cfg)
+
+
 def test_bad_device_raises_config_error():
     with pytest.raises(ConfigError, match="sac.device"):
         SAC(OBS, ACT, small_config().__class__(device="tpu"), LOW, HIGH, seed=0)

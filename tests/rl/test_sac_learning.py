@@ -41,11 +41,13 @@ def evaluate(sac: SAC, episodes: int = 5) -> float:
 
 
 @pytest.mark.slow
-def test_sac_learns_pendulum(one_thread):
+@pytest.mark.parametrize("matmul_precision", ["highest", "medium"])
+def test_sac_learns_pendulum(one_thread, matmul_precision):
+    """Exact float32, and bfloat16 matmul products (where the CPU has them): both learn."""
     seed = 0
     env = gym.make("Pendulum-v1")
     # The paper's SAC (Huber, clips, guard, alpha 0.1, lrs, tau, gamma, target every 2) on smaller networks.
-    config = SACConfig(hidden=(64, 64), batch_size=128, device="cpu")
+    config = SACConfig(hidden=(64, 64), batch_size=128, device="cpu", matmul_precision=matmul_precision)
     sac = SAC(3, 1, config, env.action_space.low, env.action_space.high, seed=seed)
     buffer = ReplayBuffer(STEPS, 3, 1)
     generator = torch.Generator().manual_seed(seed)

@@ -52,6 +52,8 @@ from rankrl.reward.trainer import (
 EVALUATIONS = ("loop", "vmap")
 _STD_FLOOR = 1e-6
 _CPU_CHUNK_PIXELS = 1 << 20
+_TRUNK_DTYPES = {"float32": None, "bfloat16": torch.bfloat16}
+"""``reward.inference_precision`` -> the dtype the network's trunk runs in at inference."""
 _FORMAT = "rankrl-reward"
 
 
@@ -76,6 +78,8 @@ class RewardModel:
             raise ConfigError("reward.normalization", config.normalization, f"one of {list(NORMALIZATIONS)}")
         if isinstance(config.ensemble_size, bool) or not isinstance(config.ensemble_size, int) or config.ensemble_size < 1:
             raise ConfigError("reward.ensemble_size", config.ensemble_size, "an integer >= 1")
+        if config.inference_precision not in _TRUNK_DTYPES:
+            raise ConfigError("reward.inference_precision", config.inference_precision, f"one of {list(_TRUNK_DTYPES)}")
         if evaluation not in EVALUATIONS:
             raise ConfigError("evaluation", evaluation, f"one of {list(EVALUATIONS)}")
         if config.input == "state" and (not isinstance(obs_dim, int) or obs_dim < 1):
@@ -262,17 +266,18 @@ class RewardModel:
         return states_to_tensor(inputs, self.obs_dim, self.device)
 
     def _forward_all(self, x: torch.Tensor) -> torch.Tensor:
-        """Raw scores [E, n] of preprocessed inputs ``x``."""
+        """Raw scores [E, n] of preprocessed inputs ``x``, at the configured inference precision."""
+        dtype = _TRUNK_DTYPES[self.config.inference_precision]
         if self.evaluation == "loop":
-            return torch.stack([m(x) for m in self.members])
+            return torch.stack([m(x, dtype) for m in self.members])
         if self._stacked is None:
             params, buffers = torch.func.stack_module_state(self.members)
             params = {k: v.detach() for k, v in params.items()}
             base = copy.deepcopy(self.members[0]).to("meta")
-            call = lambda p, b, inp: torch.func.functional_call(base, (p, b), (inp,))
-            self._stacked = (params, buffers, torch.func.vmap(call, in_dims=(0, 0, None)))
+            call = lambda p, b, inp, dtype: torch.func.functional_call(base, (p, b), (inp, dtype))
+            self._stacked = (params, buffers, torch.func.vmap(call, in_dims=(0, 0, None, None)))
         params, buffers, batched = self._stacked
-        return batched(params, buffers, x)
+        return batched(params, buffers, x, dtype)
 
     @property
     def compute_chunk(self) -> int:

@@ -46,6 +46,19 @@ def min_cnn_image_size() -> int:
     return size
 
 
+def trunk_then_head(trunk: nn.Module, head: nn.Module, x: torch.Tensor, trunk_dtype: torch.dtype | None) -> torch.Tensor:
+    """``head(trunk(x))``; with ``trunk_dtype`` the trunk runs under autocast to it (inference's mixed precision).
+
+    The head (one output per input) always runs in float32, so the reward
+    itself is not rounded to bfloat16's 8 mantissa bits.
+    """
+    if trunk_dtype is None:
+        return head(trunk(x))
+    with torch.autocast(x.device.type, dtype=trunk_dtype):
+        features = trunk(x)
+    return head(features.float())
+
+
 class RewardCNN(nn.Module):
     """RGB -> Conv(16,5,s3) -> Conv(32,3,s2) -> Conv(64,3,s2) -> Conv(128,3,s2) -> Flatten -> Linear(1) -> tanh.
 
@@ -67,8 +80,8 @@ class RewardCNN(nn.Module):
         self.features = nn.Sequential(*layers, nn.Flatten())
         self.head = nn.Linear(in_channels * side * side, 1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.head(self.features(x))).squeeze(-1)
+    def forward(self, x: torch.Tensor, trunk_dtype: torch.dtype | None = None) -> torch.Tensor:
+        return torch.tanh(trunk_then_head(self.features, self.head, x, trunk_dtype)).squeeze(-1)
 
 
 class RewardMLP(nn.Module):
@@ -89,8 +102,8 @@ class RewardMLP(nn.Module):
         layers.append(nn.Linear(width, 1))
         self.body = nn.Sequential(*layers)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.body(x)).squeeze(-1)
+    def forward(self, x: torch.Tensor, trunk_dtype: torch.dtype | None = None) -> torch.Tensor:
+        return torch.tanh(trunk_then_head(self.body[:-1], self.body[-1], x, trunk_dtype)).squeeze(-1)
 
 
 def images_to_tensor(images: np.ndarray | torch.Tensor, image_size: int, device: torch.device) -> torch.Tensor:

@@ -236,6 +236,23 @@ def _one_cpu_thread(enabled: bool) -> Iterator[None]:
         torch.set_num_threads(threads)
 
 
+@contextlib.contextmanager
+def matmul_precision(precision: str) -> Iterator[None]:
+    """``torch.set_float32_matmul_precision(precision)`` inside the block; torch's settings are restored after.
+
+    The setting is global in torch, so SAC sets it around its own work only:
+    the reward model and the user's code keep theirs.
+    """
+    backends = torch.backends
+    saved = (torch.get_float32_matmul_precision(), backends.mkldnn.matmul.fp32_precision, backends.cuda.matmul.fp32_precision)
+    torch.set_float32_matmul_precision(precision)
+    try:
+        yield
+    finally:
+        torch.set_float32_matmul_precision(saved[0])
+        backends.mkldnn.matmul.fp32_precision, backends.cuda.matmul.fp32_precision = saved[1:]
+
+
 # ----------------------------------------------------------------------------- optimiser
 
 
@@ -364,7 +381,8 @@ class SAC:
         x = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
         single = x.ndim == 1
         x = x.unsqueeze(0) if single else x
-        with _one_cpu_thread(self.device.type == "cpu" and x.shape[0] <= SMALL_ACT_BATCH):
+        small = self.device.type == "cpu" and x.shape[0] <= SMALL_ACT_BATCH
+        with _one_cpu_thread(small), matmul_precision(self.config.matmul_precision):
             mean, log_std = self.actor(x)
             if deterministic:
                 u = mean
@@ -408,11 +426,11 @@ class SAC:
         actor_norm = clip_grad_norm_(actor_params, cfg.grad_clip)
         self.actor_opt.step()
 
-        # 3. Temperature: move the policy's entropy towards the target entropy.
+        # 3. Temperature: move the policy's entropy towards the target entropy.  L_alpha is
+        #    linear in log_alpha, so its gradient is written down instead of back-propagated.
         logp = logp.detach()
-        alpha_loss = -(self.log_alpha * (logp + self.target_entropy)).mean()
-        self.alpha_opt.zero_grad(set_to_none=True)
-        alpha_loss.backward(inputs=[self.log_alpha])
+        alpha_loss = -(self.log_alpha.detach() * (logp + self.target_entropy)).mean()
+        self.log_alpha.grad = -(logp + self.target_entropy).mean()
         self.alpha_opt.step()
 
         # 4. Metrics stay on the device until metrics() is called.
@@ -436,6 +454,10 @@ class SAC:
 
         Nothing is read back to the host; call :meth:`metrics` to see the losses.
         """
+        with matmul_precision(self.config.matmul_precision):
+            self._update(batch)
+
+    def _update(self, batch: Any) -> None:
         b = batch.obs.shape[0]
         if batch.obs.shape != (b, self.obs_dim) or batch.action.shape != (b, self.act_dim):
             raise ValueError(

@@ -63,12 +63,13 @@ def bench_size(name: str, quick: bool, device: str) -> dict[str, Any]:
 
     frame_size, reward_size, batch = SIZES[name]
     distinct = 64 if quick else 256
-    store = FrameStore(BUFFER, frame_size, reward_size, 95)
+    model = RewardModel(RewardConfig(image_size=reward_size, inference_batch_size=batch, device=device), seed=0)
+    dev = model.device
+    # As in the loop: on a GPU with room, the reward frames live on the GPU ("device" storage).
+    store = FrameStore(BUFFER, frame_size, reward_size, 95, reward_device=dev)
     store.put(np.arange(distinct), rendered_frames(distinct, frame_size))
     fetch = lambda slots: store.reward_frames(slots % distinct)
 
-    model = RewardModel(RewardConfig(image_size=reward_size, inference_batch_size=batch, device=device), seed=0)
-    dev = model.device
     model.calibrate(fetch(np.arange(distinct)))
     on_cpu = dev.type == "cpu"
     if quick:
@@ -93,6 +94,7 @@ def bench_size(name: str, quick: bool, device: str) -> dict[str, Any]:
     model_fps = batch / (time.perf_counter() - start)
     start = time.perf_counter()
     fetch(slots[:batch])
+    _sync(dev)
     fetch_fps = batch / (time.perf_counter() - start)
 
     naive = np.empty(n_naive, np.float32)
@@ -153,7 +155,7 @@ def main(quick: bool = False, device: str = "auto") -> dict[str, Any]:
     table = Table(title=f"Relabel {BUFFER:,} frames, 3-member ensemble ({dev}, {torch.get_num_threads()} threads)")
     table.add_column("measure")
     for name, r in results.items():
-        table.add_column(f"{name}: {r['frame_size']} JPEG -> {r['reward_size']} ({r['reward_storage']})", justify="right")
+        table.add_column(f"{name}: {r['frame_size']} JPEG -> {r['reward_size']} ({r['reward_storage']} storage)", justify="right")
 
     def timed(r: dict, key: str) -> str:
         n = r[f"{key}_frames_timed"]

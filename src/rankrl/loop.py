@@ -105,7 +105,10 @@ class Trainer:
         self.needs_frames = self.uses_teacher and (cfg.reward.input == "image" or cfg.teacher.kind != "sim")
         capacity = cfg.loop.buffer_capacity
         self.frames = (
-            FrameStore(capacity, cfg.env.image_size, cfg.reward.image_size, cfg.loop.jpeg_quality)
+            FrameStore(
+                capacity, cfg.env.image_size, cfg.reward.image_size, cfg.loop.jpeg_quality,
+                reward_device=resolve_device(cfg.reward.device, "reward.device"),
+            )
             if self.needs_frames
             else None
         )

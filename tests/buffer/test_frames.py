@@ -2,10 +2,22 @@
 
 import numpy as np
 import pytest
+import torch
 
 from rankrl.buffer.frames import FrameStore, decode_jpegs, encode_jpeg, encode_jpegs
 
 S, R = 48, 16
+STORAGES = ["raw", "device", "jpeg"]
+"""``device`` storage runs here on the CPU device (a torch tensor); on a GPU it is the same code."""
+
+
+def _store(capacity, storage, **kwargs):
+    return FrameStore(capacity, S, R, reward_storage=storage, reward_device="cpu" if storage == "device" else None, **kwargs)
+
+
+def _np(frames):
+    """Reward frames as numpy, whatever the storage returned."""
+    return frames.cpu().numpy() if isinstance(frames, torch.Tensor) else frames
 
 
 def _frames(n, size=S, seed=0):
@@ -43,9 +55,9 @@ def test_decode_rejects_mixed_sizes_without_size_and_bad_frames():
         encode_jpeg(np.zeros((4, 4, 3), np.float32))
 
 
-@pytest.mark.parametrize("storage", ["raw", "jpeg"])
+@pytest.mark.parametrize("storage", STORAGES)
 def test_put_and_read_back(storage):
-    store = FrameStore(10, S, R, reward_storage=storage)
+    store = _store(10, storage)
     frames = _frames(4)
     slots = np.array([7, 2, 9, 0])
     store.put(slots, frames)
@@ -54,8 +66,9 @@ def test_put_and_read_back(storage):
     assert store.jpeg(9) == encode_jpeg(frames[2], 95)
     assert np.array_equal(store.frames(slots), decode_jpegs(encode_jpegs(frames, 95)))
     # The reward model sees exactly what decoding the teacher's JPEG at its resolution gives.
-    assert np.array_equal(store.reward_frames(slots), decode_jpegs(store.jpegs(slots), size=R))
+    assert np.array_equal(_np(store.reward_frames(slots)), decode_jpegs(store.jpegs(slots), size=R))
     assert store.reward_frames(slots[::-1]).shape == (4, R, R, 3)
+    assert isinstance(store.reward_frames(slots), torch.Tensor) == (storage == "device")
 
 
 def test_auto_storage_follows_the_memory_budget():
@@ -66,6 +79,36 @@ def test_auto_storage_follows_the_memory_budget():
     assert FrameStore(30_000, 96, 64, memory_budget=10**8).reward_storage == "jpeg"
     paper = FrameStore(100_000, 300, 300)
     assert paper.memory()["total"] < 2 * 1024**2  # nothing but the slot index before frames arrive
+
+
+def test_device_storage_is_chosen_only_for_a_gpu_and_counted_apart_from_host_memory():
+    assert FrameStore(1_000, S, R, reward_device="cpu").reward_storage == "raw"  # a CPU device is host memory
+    with pytest.raises(ValueError, match="reward_device"):
+        FrameStore(10, S, R, reward_storage="device")
+    store = _store(50, "device")
+    store.put(np.arange(5), _frames(5))
+    mem = store.memory()
+    assert mem["reward_device"] == 50 * R * R * 3 and mem["reward_raw"] == 0
+    assert mem["total"] == mem["jpeg_allocated"] + mem["index"]
+    if torch.cuda.is_available():
+        gpu = FrameStore(1_000, S, R, reward_device="cuda")
+        assert gpu.reward_storage == "device" and gpu.reward_frames(np.arange(0)).device.type == "cuda"
+
+
+def test_the_reward_model_scores_device_frames_like_decoded_ones():
+    from rankrl.config import RewardConfig
+    from rankrl.reward import RewardModel
+
+    frames = _frames(12)
+    model = RewardModel(RewardConfig(image_size=48, device="cpu"), seed=0)
+    device, jpeg = FrameStore(12, S, 48, reward_storage="device", reward_device="cpu"), FrameStore(12, S, 48, reward_storage="jpeg")
+    for store in (device, jpeg):
+        store.put(np.arange(12), frames)
+    model.calibrate(jpeg.reward_frames(np.arange(12)))
+    slots = np.arange(12)[::-1].copy()
+    np.testing.assert_array_equal(
+        model.predict_batched(device.reward_frames, slots, 5), model.predict_batched(jpeg.reward_frames, slots, 5)
+    )
 
 
 def test_memory_accounting():
@@ -136,19 +179,19 @@ def test_bad_input_is_rejected():
         FrameStore(4, S, R, reward_storage="png")
 
 
-@pytest.mark.parametrize("storage", ["raw", "jpeg"])
+@pytest.mark.parametrize("storage", STORAGES)
 def test_state_dict_round_trip(storage):
-    store = FrameStore(6, S, R, reward_storage=storage, chunk_bytes=1)
+    store = _store(6, storage, chunk_bytes=1)
     frames = _frames(10)
     for uid in range(10):
         store.put(np.array([uid % 6]), frames[uid][None])
     state = store.state_dict()
     assert all(isinstance(v, np.ndarray) for v in state.values())
-    other = FrameStore(6, S, R, reward_storage=storage, chunk_bytes=1)
+    other = _store(6, storage, chunk_bytes=1)
     other.load_state_dict(state)
     slots = np.arange(6)
     assert other.jpegs(slots) == store.jpegs(slots)
-    assert np.array_equal(other.reward_frames(slots), store.reward_frames(slots))
+    assert np.array_equal(_np(other.reward_frames(slots)), _np(store.reward_frames(slots)))
     assert other.memory()["jpeg_live"] == store.memory()["jpeg_live"]
     # Writing goes on after a load, and the source store is not affected by it.
     other.put(np.array([0, 5]), frames[:2])

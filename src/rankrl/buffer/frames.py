@@ -13,9 +13,14 @@ Where the reward-model frames live depends on memory:
   reads are a plain gather.  Chosen when the raw array plus the expected JPEG
   bytes fit the memory budget (3 GiB by default); e.g. 30,000 frames at 64x64
   take 369 MB.
+* ``device``: like ``raw``, but a torch ``uint8`` tensor on the reward
+  model's device, so relabeling reads frames without decoding or copying
+  them to the device.  Chosen when that device is a GPU and the frames take
+  at most half its free memory: the paper's 100,000 frames at 300x300 take
+  27 GB, which fits an 80 GB card.  Reads return torch tensors on the device.
 * ``jpeg``: decoded from the JPEG on every read (threads; Pillow releases the
   GIL, and JPEG DCT scaling makes downscaled decodes cheap).  Chosen otherwise,
-  e.g. the paper's 100,000 frames at 300x300 would need 27 GB raw.
+  e.g. the paper's 100,000 frames at 300x300 would need 27 GB raw in host memory.
 
 The JPEG bytes live in a chunked byte arena: fixed-size ``uint8`` chunks
 (32 MiB by default) filled front to back, with a chunk id, offset and length
@@ -35,6 +40,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Optional, Sequence
 
 import numpy as np
+import torch
 from PIL import Image
 
 GIB = 1024**3
@@ -42,7 +48,9 @@ DEFAULT_MEMORY_BUDGET = 3 * GIB
 DEFAULT_CHUNK_BYTES = 32 * 1024**2
 JPEG_BYTES_PER_PIXEL = 0.35
 """Conservative size of a quality-95 JPEG of a Meta-World frame (measured: 0.23-0.32 bytes per pixel at 300x300)."""
-REWARD_STORAGES = ("auto", "raw", "jpeg")
+REWARD_STORAGES = ("auto", "raw", "device", "jpeg")
+DEVICE_MEMORY_FRACTION = 0.5
+"""``auto`` keeps reward frames on a GPU when they take at most this share of its free memory."""
 _PARALLEL_MIN = 4  # batches smaller than this are coded inline
 
 _POOL: Optional[ThreadPoolExecutor] = None
@@ -120,6 +128,14 @@ def decode_jpegs(jpegs: Sequence[bytes], size: Optional[int] = None) -> np.ndarr
 # --------------------------------------------------------------------------- the store
 
 
+def _device_has_room(device: Optional[torch.device], nbytes: int) -> bool:
+    """Whether ``device`` is a GPU whose free memory holds ``nbytes`` within :data:`DEVICE_MEMORY_FRACTION`."""
+    if device is None or device.type != "cuda" or not torch.cuda.is_available():
+        return False
+    free, _ = torch.cuda.mem_get_info(device)
+    return nbytes <= DEVICE_MEMORY_FRACTION * free
+
+
 class FrameStore:
     """Frames by slot: JPEG bytes for the teacher, reward-resolution frames for the reward model.
 
@@ -128,9 +144,12 @@ class FrameStore:
         frame_size: side of the square frames put in (the teacher's resolution).
         reward_size: side of the frames :meth:`reward_frames` returns.
         jpeg_quality: JPEG quality (paper: 95).
-        memory_budget: bytes the store may use; decides ``reward_storage="auto"``.
-        reward_storage: ``auto``, ``raw`` (keep decoded reward frames) or ``jpeg`` (decode on read).
+        memory_budget: host bytes the store may use; decides ``reward_storage="auto"``.
+        reward_storage: ``auto``, ``raw`` (keep decoded reward frames), ``device`` (keep them
+            on ``reward_device``) or ``jpeg`` (decode on read).
         chunk_bytes: size of one arena chunk.
+        reward_device: the reward model's device; ``auto`` picks ``device`` storage on a GPU
+            with room for the frames.
     """
 
     def __init__(
@@ -143,6 +162,7 @@ class FrameStore:
         memory_budget: int = DEFAULT_MEMORY_BUDGET,
         reward_storage: str = "auto",
         chunk_bytes: int = DEFAULT_CHUNK_BYTES,
+        reward_device: str | torch.device | None = None,
     ) -> None:
         if capacity < 1 or frame_size < 1 or reward_size < 1:
             raise ValueError(
@@ -158,10 +178,16 @@ class FrameStore:
         self.jpeg_quality = int(jpeg_quality)
         self.memory_budget = int(memory_budget)
         self.chunk_bytes = int(max(chunk_bytes, 4 * frame_size * frame_size * 3))
+        self.reward_device = torch.device(reward_device) if reward_device is not None else None
+        if reward_storage == "device" and self.reward_device is None:
+            raise ValueError("reward_storage='device' needs a reward_device")
+        raw = self.capacity * self.reward_size**2 * 3
         if reward_storage == "auto":
-            raw = self.capacity * self.reward_size**2 * 3
             jpeg = self.capacity * self.frame_size**2 * JPEG_BYTES_PER_PIXEL
-            reward_storage = "raw" if raw + jpeg <= self.memory_budget else "jpeg"
+            if _device_has_room(self.reward_device, raw):
+                reward_storage = "device"
+            else:
+                reward_storage = "raw" if raw + jpeg <= self.memory_budget else "jpeg"
         self.reward_storage = reward_storage
 
         self._chunks: list[np.ndarray] = []
@@ -172,10 +198,10 @@ class FrameStore:
         self._chunk = np.full(self.capacity, -1, dtype=np.int32)
         self._offset = np.zeros(self.capacity, dtype=np.int64)
         self._length = np.zeros(self.capacity, dtype=np.int32)
-        self._reward: Optional[np.ndarray] = (
-            np.zeros((self.capacity, self.reward_size, self.reward_size, 3), dtype=np.uint8)
-            if self.reward_storage == "raw"
-            else None
+        shape = (self.capacity, self.reward_size, self.reward_size, 3)
+        self._reward: Optional[np.ndarray] = np.zeros(shape, dtype=np.uint8) if self.reward_storage == "raw" else None
+        self._reward_on_device: Optional[torch.Tensor] = (
+            torch.zeros(shape, dtype=torch.uint8, device=self.reward_device) if self.reward_storage == "device" else None
         )
 
     # ------------------------------------------------------------------ writes
@@ -195,9 +221,16 @@ class FrameStore:
         jpegs = encode_jpegs(frames, self.jpeg_quality)
         self._release(slots)
         self._append(slots, jpegs)
+        self._store_reward_frames(slots, jpegs)
+        self._maybe_compact()
+
+    def _store_reward_frames(self, slots: np.ndarray, jpegs: Sequence[bytes]) -> None:
+        """Decode ``jpegs`` once at the reward resolution into the raw or device array, if there is one."""
         if self._reward is not None:
             self._reward[slots] = decode_jpegs(jpegs, size=self.reward_size)
-        self._maybe_compact()
+        elif self._reward_on_device is not None:
+            frames = torch.from_numpy(decode_jpegs(jpegs, size=self.reward_size))
+            self._reward_on_device[self._device_index(slots)] = frames.to(self.reward_device)
 
     def _check_slots(self, slots: np.ndarray) -> None:
         if slots.size and (slots.min() < 0 or slots.max() >= self.capacity):
@@ -274,6 +307,9 @@ class FrameStore:
 
     # ------------------------------------------------------------------ reads
 
+    def _device_index(self, slots: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(slots, dtype=np.int64)).to(self.reward_device)
+
     def _check_filled(self, slots: np.ndarray) -> None:
         self._check_slots(slots)
         empty = slots[self._length[slots] == 0]
@@ -300,12 +336,18 @@ class FrameStore:
             return np.zeros((0, self.frame_size, self.frame_size, 3), dtype=np.uint8)
         return decode_jpegs(self.jpegs(slots))
 
-    def reward_frames(self, slots: np.ndarray) -> np.ndarray:
-        """Frames at the reward model's resolution, uint8 [N, r, r, 3] (identical to ``decode_jpegs(jpegs, r)``)."""
+    def reward_frames(self, slots: np.ndarray) -> np.ndarray | torch.Tensor:
+        """Frames at the reward model's resolution, uint8 [N, r, r, 3] (identical to ``decode_jpegs(jpegs, r)``).
+
+        A numpy array, or with ``device`` storage a torch tensor on :attr:`reward_device`.
+        """
         slots = np.asarray(slots, dtype=np.int64).reshape(-1)
         if self._reward is not None:
             self._check_filled(slots)
             return self._reward[slots]
+        if self._reward_on_device is not None:
+            self._check_filled(slots)
+            return self._reward_on_device[self._device_index(slots)]
         return decode_jpegs(self.jpegs(slots), size=self.reward_size)
 
     # ------------------------------------------------------------------ accounting
@@ -320,9 +362,10 @@ class FrameStore:
         return self._length > 0
 
     def memory(self) -> dict[str, int]:
-        """Bytes held: JPEG arena (allocated and live), raw reward frames, slot index, total."""
+        """Host bytes held (JPEG arena allocated and live, raw reward frames, slot index, total), and device bytes."""
         arena = int(sum(c.nbytes for c in self._chunks))
         reward = 0 if self._reward is None else int(self._reward.nbytes)
+        on_device = 0 if self._reward_on_device is None else self._reward_on_device.numel()
         index = int(self._chunk.nbytes + self._offset.nbytes + self._length.nbytes)
         return {
             "jpeg_allocated": arena,
@@ -330,6 +373,7 @@ class FrameStore:
             "reward_raw": reward,
             "index": index,
             "total": arena + reward + index,
+            "reward_device": int(on_device),
         }
 
     @property
@@ -372,9 +416,12 @@ class FrameStore:
         ).astype(np.int64)
         self._chunk_free = self._chunk_live == 0
         self._cur, self._pos = -1, 0  # new writes start in a free or fresh chunk
-        if self._reward is not None:
-            self._reward[:] = 0
+        if self._reward is not None or self._reward_on_device is not None:
+            if self._reward is not None:
+                self._reward[:] = 0
+            else:
+                self._reward_on_device.zero_()
             filled = np.flatnonzero(held)
             for start in range(0, filled.size, 4096):  # bounded memory while decoding
                 batch = filled[start : start + 4096]
-                self._reward[batch] = decode_jpegs(self.jpegs(batch), size=self.reward_size)
+                self._store_reward_frames(batch, self.jpegs(batch))

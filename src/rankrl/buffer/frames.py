@@ -43,6 +43,8 @@ import numpy as np
 import torch
 from PIL import Image
 
+from rankrl.devices import to_device_async
+
 GIB = 1024**3
 DEFAULT_MEMORY_BUDGET = 3 * GIB
 DEFAULT_CHUNK_BYTES = 32 * 1024**2
@@ -230,7 +232,7 @@ class FrameStore:
             self._reward[slots] = decode_jpegs(jpegs, size=self.reward_size)
         elif self._reward_on_device is not None:
             frames = torch.from_numpy(decode_jpegs(jpegs, size=self.reward_size))
-            self._reward_on_device[self._device_index(slots)] = frames.to(self.reward_device)
+            self._reward_on_device[self._device_index(slots)] = to_device_async(frames, self.reward_device)
 
     def _check_slots(self, slots: np.ndarray) -> None:
         if slots.size and (slots.min() < 0 or slots.max() >= self.capacity):
@@ -308,7 +310,7 @@ class FrameStore:
     # ------------------------------------------------------------------ reads
 
     def _device_index(self, slots: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(np.ascontiguousarray(slots, dtype=np.int64)).to(self.reward_device)
+        return to_device_async(torch.from_numpy(np.ascontiguousarray(slots, dtype=np.int64)), self.reward_device)
 
     def _check_filled(self, slots: np.ndarray) -> None:
         self._check_slots(slots)

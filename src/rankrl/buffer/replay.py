@@ -35,7 +35,7 @@ import torch
 from torch import Tensor
 
 from rankrl.config import ConfigError
-from rankrl.devices import resolve_device
+from rankrl.devices import resolve_device, to_device_async
 
 if TYPE_CHECKING:  # frames.py is another part; the buffer only calls FrameStore.put
     from rankrl.buffer.frames import FrameStore
@@ -153,15 +153,7 @@ class ReplayBuffer:
             column.index_copy_(0, slots, self._to_device(torch.from_numpy(np.asarray(values, dtype=np.float32))))
 
     def _to_device(self, host: Tensor) -> Tensor:
-        """Host -> device without waiting for the device: through pinned memory on CUDA.
-
-        A copy from pageable memory would first wait for all queued device
-        work (the SAC update); torch's caching pinned allocator keeps the
-        staging memory alive until the asynchronous copy is done.
-        """
-        if self.device.type != "cuda":
-            return host
-        return host.pin_memory().to(self.device, non_blocking=True)
+        return to_device_async(host, self.device)
 
     # ------------------------------------------------------------------ reading
 

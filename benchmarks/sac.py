@@ -8,9 +8,11 @@ filled replay buffer inside the timed region.  SB3 is timed through
 ``learn`` loop makes, so only the update is measured.
 
 The floor is the update's matrix-multiply FLOPs at the rate ``torch.mm`` of
-large float32 matrices reaches on this machine in this run.  Each
-measurement is repeated, alternating the learners, and the best repeat
-counts (the machine may be shared).  Fast paths (CUDA graphs, compile, fused
+large float32 matrices reaches on this machine in this run.  Timing runs in
+rounds; each round times every learner once, one after the other.  A
+learner's updates/s is its best round; a ratio to SB3 is the median over
+rounds of the two learners' rates in the same round, since learners in one
+round saw the same load (the machine may be shared).  Fast paths (CUDA graphs, compile, fused
 critics) are checked against the plain eager path from the same seed: the
 table prints the largest parameter difference after a few updates.
 
@@ -180,17 +182,26 @@ def make_sb3(device: torch.device, data: dict[str, np.ndarray], precision: str =
     return run
 
 
-def best_rate(runs: dict[str, Callable[[int], None]], n: int, repeats: int) -> dict[str, float]:
-    """Updates per second of each learner: best of ``repeats``, learners interleaved."""
+def timed_rates(runs: dict[str, Callable[[int], None]], n: int, repeats: int) -> dict[str, list[float]]:
+    """Updates per second of each learner in each of ``repeats`` rounds; a round times every learner once."""
     for run in runs.values():
         run(3)  # warm-up: allocator, autotuning, graph capture, compilation
-    best = {name: float("inf") for name in runs}
+    rates: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(repeats):
         for name, run in runs.items():
             t0 = time.perf_counter()
             run(n)
-            best[name] = min(best[name], (time.perf_counter() - t0) / n)
-    return {name: 1.0 / t for name, t in best.items()}
+            rates[name].append(n / (time.perf_counter() - t0))
+    return rates
+
+
+def paired_ratio(ours: list[float], baseline: list[float]) -> float:
+    """Median over rounds of ours / baseline.
+
+    Learners timed in the same round saw the same load on a shared machine, so
+    the per-round ratio is steadier than a ratio of separate bests.
+    """
+    return float(np.median(np.asarray(ours) / np.asarray(baseline)))
 
 
 PLAIN = {"fused_critics": False, "cuda_graphs": False, "compile": False}
@@ -244,7 +255,7 @@ def main(quick: bool = False) -> dict[str, Any]:
     from rich.table import Table
 
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    n, repeats = (10, 2) if quick else (100, 3)
+    n, repeats = (20, 5) if quick else (100, 5)
     data = _random_transitions(4096 if quick else 20_000)
 
     variants: dict[str, dict[str, Any]] = {}
@@ -273,7 +284,8 @@ def main(quick: bool = False) -> dict[str, Any]:
             learners[name + suffix] = (name, precision)
         runs["Stable-Baselines3" + suffix] = make_sb3(device, data, precision)
         learners["Stable-Baselines3" + suffix] = ("Stable-Baselines3", precision)
-    rates = best_rate(runs, n, repeats)
+    samples = timed_rates(runs, n, repeats)
+    rates = {name: max(r) for name, r in samples.items()}
     mm = {precision: matmul_rate(device, quick, precision) for precision in precisions}
     flops = update_flops(OBS_DIM, ACT_DIM, HIDDEN, BATCH)
     floor_s = {precision: flops["rankrl"] / mm[precision]["large"] for precision in precisions}
@@ -283,17 +295,19 @@ def main(quick: bool = False) -> dict[str, Any]:
 
     device_name = torch.cuda.get_device_name(device) if device.type == "cuda" else (platform.processor() or platform.machine())
     table = Table(title=f"SAC update throughput, batch {BATCH}, 3x256, {device.type} ({device_name}), {torch.get_num_threads()} threads")
-    for col in ("learner", "matmul precision", "updates/s", "ms/update", "x SB3 (same precision)", "x floor time", "max |dθ| vs plain"):
+    for col in ("learner", "matmul precision", "updates/s (best)", "ms/update", "x SB3 (same precision)", "x floor time", "max |dθ| vs plain"):
         table.add_column(col, justify="left" if col in ("learner", "matmul precision") else "right")
     per_precision: dict[str, dict[str, Any]] = {}
     for precision in precisions:
         names = [name for name, (_, p) in learners.items() if p == precision]
-        sb3 = next(rates[name] for name in names if learners[name][0] == "Stable-Baselines3")
+        sb3_name = next(name for name in names if learners[name][0] == "Stable-Baselines3")
+        sb3 = rates[sb3_name]
         ours = {name: rates[name] for name in names if learners[name][0] != "Stable-Baselines3"}
         best = max(ours, key=ours.get)
         per_precision[precision] = {
             "best": best,
-            "speedup_vs_sb3": ours[best] / sb3,
+            "speedup_vs_sb3": paired_ratio(samples[best], samples[sb3_name]),
+            "speedup_of_bests": ours[best] / sb3,
             "time_over_floor": (1.0 / ours[best]) / floor_s[precision],
             "floor_updates_per_s": 1.0 / floor_s[precision],
         }
@@ -304,7 +318,7 @@ def main(quick: bool = False) -> dict[str, Any]:
                 precision,
                 f"{rates[name]:.1f}",
                 f"{1e3 / rates[name]:.2f}",
-                f"{rates[name] / sb3:.2f}",
+                f"{paired_ratio(samples[name], samples[sb3_name]):.2f}",
                 f"{(1.0 / rates[name]) / floor_s[precision]:.2f}",
                 "-" if diff is None else f"{diff:.1e}",
             )
@@ -321,7 +335,8 @@ def main(quick: bool = False) -> dict[str, Any]:
     goal = "≥ 5x SB3" if device.type == "cuda" else "≥ 1.5x SB3 or ≤ 1.3x floor"
     for precision, result in per_precision.items():
         console.print(
-            f"[bold]ratio at {precision}: {result['best']} / SB3 = {result['speedup_vs_sb3']:.2f}x; "
+            f"[bold]ratio at {precision}: {result['best']} / SB3 = {result['speedup_vs_sb3']:.2f}x "
+            f"(median of {repeats} paired rounds; bests: {result['speedup_of_bests']:.2f}x); "
             f"time / floor = {result['time_over_floor']:.2f}x[/bold] (goal {goal})"
         )
     headline = per_precision[precisions[-1]]

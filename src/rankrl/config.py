@@ -85,7 +85,7 @@ class RewardConfig:
     inference_precision: str = "float32"
     """Relabelling and query scoring: ``float32``, or ``bfloat16`` for the network's trunk (its
     convolutions, or the MLP's hidden layers) under autocast, the head in float32.  Training
-    stays float32.  bfloat16 moves rewards by about 1e-3; see docs/reward.md."""
+    stays float32.  bfloat16 moves rewards by a few percent of their spread; see docs/reward.md."""
     normalization: str = "zscore"
     """How learned rewards are normalised before SAC: ``zscore``, ``minmax`` or ``none``."""
     mlp_hidden: tuple[int, ...] = (256, 256, 256)

@@ -12,7 +12,8 @@ fixed rather than fitted, so it never drifts between reward updates.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from itertools import islice
 
 import numpy as np
 import torch
@@ -46,7 +47,9 @@ def min_cnn_image_size() -> int:
     return size
 
 
-def trunk_then_head(trunk: nn.Module, head: nn.Module, x: torch.Tensor, trunk_dtype: torch.dtype | None) -> torch.Tensor:
+def trunk_then_head(
+    trunk: Callable[[torch.Tensor], torch.Tensor], head: nn.Module, x: torch.Tensor, trunk_dtype: torch.dtype | None
+) -> torch.Tensor:
     """``head(trunk(x))``; with ``trunk_dtype`` the trunk runs under autocast to it (inference's mixed precision).
 
     The head (one output per input) always runs in float32, so the reward
@@ -103,7 +106,13 @@ class RewardMLP(nn.Module):
         self.body = nn.Sequential(*layers)
 
     def forward(self, x: torch.Tensor, trunk_dtype: torch.dtype | None = None) -> torch.Tensor:
-        return torch.tanh(trunk_then_head(self.body[:-1], self.body[-1], x, trunk_dtype)).squeeze(-1)
+        return torch.tanh(trunk_then_head(self._hidden, self.body[-1], x, trunk_dtype)).squeeze(-1)
+
+    def _hidden(self, x: torch.Tensor) -> torch.Tensor:
+        """Every layer but the output one (without building a new ``Sequential`` per call, as ``body[:-1]`` would)."""
+        for layer in islice(self.body, len(self.body) - 1):
+            x = layer(x)
+        return x
 
 
 def images_to_tensor(images: np.ndarray | torch.Tensor, image_size: int, device: torch.device) -> torch.Tensor:

@@ -429,8 +429,9 @@ class SAC:
         # 3. Temperature: move the policy's entropy towards the target entropy.  L_alpha is
         #    linear in log_alpha, so its gradient is written down instead of back-propagated.
         logp = logp.detach()
-        alpha_loss = -(self.log_alpha.detach() * (logp + self.target_entropy)).mean()
-        self.log_alpha.grad = -(logp + self.target_entropy).mean()
+        entropy_gap = logp + self.target_entropy
+        alpha_loss = -(self.log_alpha.detach() * entropy_gap).mean()
+        self.log_alpha.grad = -entropy_gap.mean()
         self.alpha_opt.step()
 
         # 4. Metrics stay on the device until metrics() is called.

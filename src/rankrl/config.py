@@ -25,6 +25,8 @@ METHODS = ("pl", "bt-kwise", "bt-pairwise", "rl-vlm-f", "oracle")
 TEACHER_KINDS = ("sim", "openai")
 SAMPLINGS = ("uniform", "state-diverse", "disagreement", "entropy")
 ROBOT_VISIBILITY = ("transparent", "ghost", "visible")
+INIT_STATES = ("random", "mt1", "fixed")
+REWARD_SCALES = ("bound", "none")
 REWARD_INPUTS = ("image", "state")
 NORMALIZATIONS = ("zscore", "minmax", "none")
 DEVICES = ("auto", "cpu", "cuda")
@@ -61,6 +63,18 @@ class EnvConfig:
     robot: str = "transparent"
     """Robot arm and gripper: ``transparent``, ``ghost`` (partly visible) or ``visible``."""
     max_episode_steps: int = 500
+    init_states: str = "random"
+    """Where each episode starts (Meta-World):
+    ``random``: a fresh object position from the task's range at every reset (BPref, PEBBLE);
+    ``mt1``: one of Meta-World's 50 positions, pre-drawn with the run's seed (its MT1 benchmark);
+    ``fixed``: one object position and hand start per task (RL-VLM-F's edited task files, see
+    docs/environments.md), overridable with ``start_position`` and ``hand_start``.
+    Evaluation uses the same mode.  CartPole has only ``random``."""
+    start_position: Optional[tuple[float, ...]] = None
+    """``fixed`` only: Meta-World's reset vector (the object position, for some tasks followed by
+    the goal), overriding the task's fixed start."""
+    hand_start: Optional[tuple[float, float, float]] = None
+    """``fixed`` only: the hand's start (x, y, z), overriding the task's fixed start."""
     fast_render: bool = True
     """No shadows, reflections, skybox or multisampling (about 8x faster on CPU)."""
 
@@ -189,6 +203,12 @@ class LoopConfig:
     candidate_pool: int = 1024
     entropy_k: int = 5
     critic_reset: bool = True
+    reward_scale: str = "bound"
+    """How rewards are scaled before SAC sees them.  ``bound``: each reward is divided by its bound
+    (Meta-World's dense reward by 10, CartPole's by 1, the learned reward by
+    ``reward.reward_clip``), so |r| <= 1 and every discounted return lies within
+    1/(1 - gamma) = 100, inside ``sac.target_q_clip``; the clip then guards against divergence
+    and never flattens values.  ``none``: rewards as they are.  See docs/learning.md."""
     random_steps: int = 0
     """Uniform random actions for the first steps (0 in the paper: warm-up uses SAC's own policy)."""
     seed: int = 0
@@ -348,6 +368,21 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _choice("env.rotation", e.rotation, ROTATIONS)
     _choice("env.robot", e.robot, ROBOT_VISIBILITY)
     _at_least("env.max_episode_steps", e.max_episode_steps, 1)
+    _choice("env.init_states", e.init_states, INIT_STATES)
+    if e.task == "cartpole" and e.init_states != "random":
+        raise ConfigError("env.init_states", e.init_states, "'random' for cartpole (mt1 and fixed are Meta-World modes)")
+    for name, length in (("start_position", None), ("hand_start", 3)):
+        value = getattr(e, name)
+        if value is None:
+            continue
+        if e.init_states != "fixed":
+            raise ConfigError(f"env.{name}", value, "None unless env.init_states is 'fixed'")
+        ok = isinstance(value, (tuple, list)) and len(value) > 0 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+        )
+        if not ok or (length is not None and len(value) != length):
+            raise ConfigError(f"env.{name}", value, f"a list of {length or 'one or more'} numbers")
+        setattr(e, name, tuple(float(v) for v in value))
     if not isinstance(e.camera, str) or not e.camera:
         raise ConfigError("env.camera", e.camera, "'task' or a Meta-World camera name")
 
@@ -417,6 +452,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _choice("loop.sampling", lp.sampling, SAMPLINGS)
     _at_least("loop.candidate_pool", lp.candidate_pool, 2)
     _at_least("loop.entropy_k", lp.entropy_k, 1)
+    _choice("loop.reward_scale", lp.reward_scale, REWARD_SCALES)
     _at_least("loop.random_steps", lp.random_steps, 0)
     _at_least("loop.seed", lp.seed, 0)
     if lp.k > lp.candidate_pool:

@@ -96,7 +96,8 @@ class Trainer:
         self.rng = np.random.default_rng(self.seed)
 
         self.env = make_env(cfg.env.task, self.seed, cfg.env)
-        self.eval_env = make_env(cfg.env.task, self.seed + EVAL_SEED_OFFSET, cfg.env)
+        # One mt1 position pool for training and evaluation: the run's seed draws it.
+        self.eval_env = make_env(cfg.env.task, self.seed + EVAL_SEED_OFFSET, cfg.env, pool_seed=self.seed)
         obs_dim = int(np.prod(self.env.observation_space.shape))
         act_dim = int(np.prod(self.env.action_space.shape))
         self.uses_teacher = feedback.uses_teacher(self.method)
@@ -123,6 +124,7 @@ class Trainer:
             seed=self.seed,
         )
         self.entropy = StateEntropyReward(k=cfg.loop.entropy_k)
+        self.reward_scale = self._reward_scale()
         self.reward_model = None
         self.dataset = None
         self.teacher = None
@@ -146,6 +148,13 @@ class Trainer:
             self._restore(ckpt)
             start_iteration = self.iteration
         self.log = RunLog(self.run_dir, cfg.log, cfg.to_dict(), resume_iteration=start_iteration)
+
+    def _reward_scale(self) -> float:
+        """The factor SAC's rewards are multiplied by (``loop.reward_scale``): 1 / the reward's bound."""
+        if self.cfg.loop.reward_scale == "none":
+            return 1.0
+        bound = self.env.reward_bound if self.method == "oracle" else self.cfg.reward.reward_clip
+        return 1.0 / float(bound)
 
     # ------------------------------------------------------------------ collection
 
@@ -305,6 +314,8 @@ class Trainer:
                     batch = intrinsic_batch(self.buffer, cfg.sac.batch_size, self.sample_gen, self.entropy)
                 else:
                     batch = self.buffer.sample(cfg.sac.batch_size, self.sample_gen, reward=source)
+                    if self.reward_scale != 1.0:
+                        batch = batch.with_reward(batch.reward * self.reward_scale)
                 self.sac.update(batch)
             metrics = self.sac.metrics()
         return metrics

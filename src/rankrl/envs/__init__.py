@@ -20,8 +20,10 @@ if TYPE_CHECKING:
 __all__ = ["make_env", "resolve_task", "list_tasks"]
 
 
-def make_env(task: str, seed: int, config: Optional["EnvConfig"] = None) -> "RankEnv":
+def make_env(
+    task: str, seed: int, config: Optional["EnvConfig"] = None, pool_seed: Optional[int] = None
+) -> "RankEnv":
     """Build ``task`` (short or full Meta-World name, or ``cartpole``); see :func:`rankrl.envs.metaworld.make_env`."""
     from rankrl.envs.metaworld import make_env as _make_env
 
-    return _make_env(task, seed, config)
+    return _make_env(task, seed, config, pool_seed=pool_seed)

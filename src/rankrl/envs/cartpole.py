@@ -77,8 +77,14 @@ def _lqr_gain() -> np.ndarray:
 class CartPoleEnv(RankEnv):
     """Continuous-action CartPole with RGB frames, progress and success (see the module docstring)."""
 
+    reward_bound = 1.0
+
     def __init__(self, seed: int, config: Optional[EnvConfig] = None):
         cfg = config if config is not None else EnvConfig(task="cartpole")
+        if cfg.init_states != "random":
+            from rankrl.config import ConfigError
+
+            raise ConfigError("env.init_states", cfg.init_states, "'random' for cartpole (mt1 and fixed are Meta-World modes)")
         self.config = cfg
         self.task = "cartpole"
         self.short_name = "cartpole"

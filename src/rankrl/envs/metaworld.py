@@ -9,11 +9,14 @@ policy (:meth:`RankEnv.scripted_action`) for previews and tests.
 Meta-World environments are built directly from their classes rather than
 through ``gym.make("Meta-World/MT1")``:
 
-* **Initial states.** Every reset draws a fresh object/goal position from the
-  task's randomisation range with the env's own seeded generator (Meta-World's
-  ``seeded_rand_vec`` mode, as in PEBBLE/BPref), instead of cycling through 50
-  pre-sampled positions.  ``reset(seed=s)`` reseeds that generator, so the same
-  seed gives the same initial state (Meta-World itself ignores ``reset(seed=)``).
+* **Initial states** (``EnvConfig.init_states``).  ``random``: every reset
+  draws a fresh object/goal position from the task's randomisation range with
+  the env's own seeded generator (Meta-World's ``seeded_rand_vec`` mode, as in
+  PEBBLE/BPref).  ``mt1``: every reset picks one of the 50 positions that
+  Meta-World's MT1 benchmark pre-draws with the pool seed.  ``fixed``: one
+  position and hand start per task (:data:`rankrl.envs.tasks.FIXED_STARTS`).
+  ``reset(seed=s)`` reseeds the generator, so the same seed gives the same
+  initial state (Meta-World itself ignores ``reset(seed=)``).
 * **Observations** include the goal position (Meta-World's multi-task
   convention), because the scripted policies and a state-based SAC need it.
 * **Horizon.** Episodes truncate after ``EnvConfig.max_episode_steps`` (500);
@@ -33,7 +36,9 @@ from rankrl.config import EnvConfig
 from rankrl.envs.tasks import (
     CAMERA_PRESETS,
     CARTPOLE,
+    FIXED_STARTS,
     GOAL_MARKER_TASKS,
+    FixedStart,
     FreeCamera,
     generic_camera,
     make_progress,
@@ -44,6 +49,7 @@ from rankrl.envs.tasks import short_name as _short_name
 _CAMERA_SEED = 12345
 _CAMERA_RESETS = 4
 _GENERIC_CAMERAS: dict[str, FreeCamera] = {}
+_MT1_POOLS: dict[tuple[str, int], np.ndarray] = {}
 
 
 class RankEnv(gym.Env, abc.ABC):
@@ -54,6 +60,8 @@ class RankEnv(gym.Env, abc.ABC):
     task: str
     short_name: str
     max_episode_steps: int
+    reward_bound: float
+    """The largest |reward| a step can earn (``loop.reward_scale = "bound"`` divides by it)."""
 
     @abc.abstractmethod
     def render_frame(self) -> np.ndarray:
@@ -105,12 +113,53 @@ def generic_camera_for(env: Any, task: str) -> FreeCamera:
     return _GENERIC_CAMERAS[task]
 
 
+def mt1_positions(task: str, seed: int) -> np.ndarray:
+    """The 50 reset vectors Meta-World's ``MT1(task, seed)`` benchmark draws ([50, D]), cached per process."""
+    key = (task, int(seed))
+    if key not in _MT1_POOLS:
+        import pickle
+
+        import metaworld
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            benchmark = metaworld.MT1(task, seed=int(seed))
+        _MT1_POOLS[key] = np.stack([pickle.loads(t.data)["rand_vec"] for t in benchmark.train_tasks])
+    return _MT1_POOLS[key]
+
+
+def fixed_start(task: str, env: Any, position: Optional[tuple] = None, hand: Optional[tuple] = None) -> FixedStart:
+    """The fixed start of ``task``: its :data:`FIXED_STARTS` entry (or the middle of the task's
+    randomisation range and Meta-World's hand start), with ``position``/``hand`` overriding.
+
+    Raises:
+        ConfigError: ``position`` does not have the length of the task's reset vector.
+    """
+    from rankrl.config import ConfigError
+
+    space = env._random_reset_space
+    default = FIXED_STARTS.get(_short_name(task)) or FixedStart(tuple(float(v) for v in (space.low + space.high) / 2))
+    position = tuple(position) if position is not None else default.position
+    if len(position) != space.low.size:
+        raise ConfigError(
+            "env.start_position", position,
+            f"{space.low.size} numbers for {_short_name(task)} (its reset range is {space.low.tolist()} to {space.high.tolist()})",
+        )
+    hand = tuple(hand) if hand is not None else default.hand
+    return FixedStart(tuple(float(v) for v in position), None if hand is None else tuple(float(v) for v in hand))
+
+
 class MetaWorldEnv(RankEnv):
     """One Meta-World v3 task with rankrl's camera, robot visibility, progress and seeding."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 80}  # 5 substeps of 2.5 ms per step
 
-    def __init__(self, task: str, seed: int, config: Optional[EnvConfig] = None):
+    reward_bound = 10.0
+    """Meta-World's dense rewards lie in [0, 10]."""
+
+    def __init__(self, task: str, seed: int, config: Optional[EnvConfig] = None, pool_seed: Optional[int] = None):
+        """``pool_seed`` seeds the ``mt1`` position pool (default ``seed``); give a run's training
+        and evaluation envs the same pool seed so that they share the 50 positions."""
         from metaworld.env_dict import ALL_V3_ENVIRONMENTS
 
         from rankrl.envs.render import FrameRenderer, camera_id, camera_up_points_down, set_robot_visibility
@@ -159,6 +208,22 @@ class MetaWorldEnv(RankEnv):
             fast=cfg.fast_render,
             visible_sites=("goal",) if self.short_name in GOAL_MARKER_TASKS else (),
         )
+        self.init_states = cfg.init_states
+        self._pool: Optional[np.ndarray] = None
+        self.start: Optional[FixedStart] = None
+        if cfg.init_states == "fixed":
+            self.start = fixed_start(self.task, env, cfg.start_position, cfg.hand_start)
+            env._freeze_rand_vec = True
+            env._last_rand_vec = np.asarray(self.start.position, dtype=np.float64)
+            if self.start.hand is not None:
+                env.hand_init_pos = np.asarray(self.start.hand, dtype=np.float32)
+        elif cfg.init_states == "mt1":
+            self._pool = mt1_positions(self.task, seed if pool_seed is None else pool_seed)
+            env._freeze_rand_vec = True
+        elif cfg.init_states != "random":
+            from rankrl.config import INIT_STATES, ConfigError
+
+            raise ConfigError("env.init_states", cfg.init_states, f"one of {list(INIT_STATES)}")
         self._progress_fn = make_progress(self.task)
         self._progress = 0.0
         self._policy: Any = None
@@ -178,6 +243,8 @@ class MetaWorldEnv(RankEnv):
         """Start an episode.  ``seed`` reseeds the initial-state generator (same seed, same state)."""
         if seed is not None:
             self._env.seed(int(seed))
+        if self._pool is not None:
+            self._env._last_rand_vec = self._pool[int(self._env.np_random.integers(len(self._pool)))]
         obs = _reset_with_forward(self._env)
         self._progress = self._progress_fn.reset(self._env, obs)
         self._needs_reset = False
@@ -229,15 +296,16 @@ class MetaWorldEnv(RankEnv):
             self._env = None
 
 
-def make_env(task: str, seed: int, config: Optional[EnvConfig] = None) -> RankEnv:
+def make_env(task: str, seed: int, config: Optional[EnvConfig] = None, pool_seed: Optional[int] = None) -> RankEnv:
     """Build the environment of ``task`` (short or full Meta-World name, or ``cartpole``).
 
-    ``config`` sets the frame size, camera, rotation, robot visibility, horizon
-    and render settings; ``config.task`` is ignored in favour of ``task``.
+    ``config`` sets the frame size, camera, rotation, robot visibility, horizon,
+    initial states and render settings; ``config.task`` is ignored in favour of
+    ``task``.  ``pool_seed`` seeds the ``mt1`` position pool (default ``seed``).
     """
     full = resolve_task(task)
     if full == CARTPOLE:
         from rankrl.envs.cartpole import CartPoleEnv
 
         return CartPoleEnv(seed, config)
-    return MetaWorldEnv(full, seed, config)
+    return MetaWorldEnv(full, seed, config, pool_seed=pool_seed)

@@ -132,6 +132,33 @@ def generic_camera(object_positions: np.ndarray, goal_positions: np.ndarray) -> 
     return FreeCamera(lookat, distance, GENERIC_AZIMUTH, GENERIC_ELEVATION)
 
 
+# --------------------------------------------------------------------------- fixed starts
+
+
+@dataclass(frozen=True)
+class FixedStart:
+    """One task's fixed initial state: Meta-World's reset vector and, optionally, the hand's start.
+
+    ``position`` is what Meta-World's ``_get_state_rand_vec`` would return: the
+    object position, for some tasks followed by the goal.  ``hand`` None keeps
+    Meta-World's own hand start.
+    """
+
+    position: tuple[float, ...]
+    hand: tuple[float, float, float] | None = None
+
+
+# RL-VLM-F's edited Meta-World task files pin the object and move the hand next to it
+# (docs/environments.md, "Initial states").  Door Close has no edited file there; it
+# takes Door Open's pinned door and Meta-World's own hand start.
+FIXED_STARTS: dict[str, FixedStart] = {
+    "drawer-open": FixedStart((0.0, 0.9, 0.0), (0.0, 0.75, 0.15)),
+    "button-press": FixedStart((0.0, 0.875, 0.115), (-0.025, 0.57, 0.2)),
+    "door-open": FixedStart((0.0, 0.85, 0.15), (0.24, 0.6, 0.25)),
+    "door-close": FixedStart((0.0, 0.85, 0.15)),
+}
+
+
 # --------------------------------------------------------------------------- progress
 
 

@@ -27,6 +27,7 @@ SAMPLINGS = ("uniform", "state-diverse", "disagreement", "entropy")
 ROBOT_VISIBILITY = ("transparent", "ghost", "visible")
 INIT_STATES = ("random", "mt1", "fixed")
 REWARD_SCALES = ("bound", "none")
+TIE_MODES = ("weak", "random", "abstain")
 REWARD_INPUTS = ("image", "state")
 NORMALIZATIONS = ("zscore", "minmax", "none")
 DEVICES = ("auto", "cpu", "cuda")
@@ -122,6 +123,15 @@ class TeacherConfig:
     """Abstain when no frame's progress exceeds this value."""
     equal_threshold: Optional[float] = None
     """Progress differences under this value count as equal (tie for pairs, abstain for lists)."""
+    ties: str = "weak"
+    """What the simulated teacher answers for frames of equal progress (identical-looking frames):
+    ``weak``: a weak order, the tied frames in one tier (PL over tied sets, no BT pairs among them;
+    a pair becomes a tie, label 0.5; a query whose frames all tie abstains); ``random``: a strict
+    ranking with ties broken at random; ``abstain``: abstain whenever two frames tie.  See
+    docs/teachers.md."""
+    prompt_cues: bool = True
+    """Follow the task prompt's rule for frames of equal progress where it names one (Button Press:
+    prefer the fingertips closer to the button), as the VLM is told to."""
     # --- VLM teacher ---
     model: str = "gpt-5.6-luna"
     base_url: Optional[str] = None
@@ -391,6 +401,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     if t.beta is not None:
         _at_least("teacher.beta", t.beta, 0, integer=False)
     _fraction("teacher.mistake_prob", t.mistake_prob, open_right=False)
+    _choice("teacher.ties", t.ties, TIE_MODES)
     for name in ("skip_threshold", "equal_threshold"):
         value = getattr(t, name)
         if value is not None:

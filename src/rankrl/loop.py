@@ -37,6 +37,7 @@ from rankrl.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoin
 from rankrl.config import TrainConfig, validate
 from rankrl.devices import resolve_device
 from rankrl.envs import make_env
+from rankrl.envs.tasks import prompt_cue
 from rankrl.evaluation import EvalResult, evaluate, write_video
 from rankrl.progress import TrainProgress
 from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau
@@ -132,6 +133,7 @@ class Trainer:
             self.reward_model = RewardModel(cfg.reward, obs_dim=obs_dim, seed=self.seed)
             self.dataset = PreferenceDataset()
             self.teacher = make_teacher(cfg.teacher, cfg.env.task, self.seed, self.run_dir)
+        self.cue = prompt_cue(cfg.env.task)
         self.timer = PhaseTimer()
         self.iteration = 0
         self.env_step = 0
@@ -231,6 +233,9 @@ class Trainer:
         )
         uid_groups = self.buffer.slot_to_uid(slot_groups)
         progress = self.buffer.progress_of(slot_groups)
+        cues = None
+        if self.cue is not None:
+            cues = self.cue(self.buffer.states(slot_groups.reshape(-1))).reshape(slot_groups.shape)
         queries = feedback.build_queries(
             self.method,
             uid_groups,
@@ -238,6 +243,7 @@ class Trainer:
             progress,
             self.cfg.env.task,
             self.iteration,
+            cues,
         )
         with self.timer("teacher"):
             results = self.teacher.answer(queries)

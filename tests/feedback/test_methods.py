@@ -14,8 +14,9 @@ class RecordingDataset:
     def __init__(self):
         self.rankings, self.pairs = [], []
 
-    def add_ranking(self, uids, order, teacher, iteration, inputs):
+    def add_ranking(self, uids, order, teacher, iteration, inputs, tiers=None):
         self.rankings.append((list(uids), list(order), teacher, iteration, inputs))
+        self.tiers = getattr(self, "tiers", []) + [tiers]
 
     def add_pair(self, a, b, label, teacher, iteration, inputs):
         self.pairs.append((a, b, label, teacher, iteration, inputs))

@@ -9,6 +9,8 @@ from PIL import Image
 
 from rankrl.reward.dataset import PreferenceDataset
 
+STATE = np.zeros(3, np.float32)
+
 
 def _jpeg(value: int, size: int = 16) -> bytes:
     buf = io.BytesIO()
@@ -150,3 +152,15 @@ def test_load_errors_are_clear(tmp_path):
     (tmp_path / "meta.json").write_text(json.dumps({"format": "something-else", "version": 1}))
     with pytest.raises(ValueError, match="rankrl-preferences"):
         PreferenceDataset().load(tmp_path)
+
+
+def test_weak_orders_are_validated_and_round_trip(tmp_path):
+    data = PreferenceDataset()
+    data.add_ranking([1, 2, 3], [2, 0, 1], "sim", 0, {1: STATE, 2: STATE, 3: STATE}, tiers=[0, 1, 1])
+    data.add_ranking([4, 5, 6], [0, 1, 2], "sim", 0, {4: STATE, 5: STATE, 6: STATE})
+    for bad in ([0, 0, 0], [1, 1, 2], [0, 2, 2], [0, 1]):
+        with pytest.raises(ValueError, match="tiers"):
+            data.add_ranking([7, 8, 9], [0, 1, 2], "sim", 0, {7: STATE, 8: STATE, 9: STATE}, tiers=bad)
+    data.save(tmp_path / "d")
+    table = PreferenceDataset().load(tmp_path / "d").ranking_tables()[3]
+    assert table.tiers.tolist() == [[0, 1, 1], [0, 1, 2]]

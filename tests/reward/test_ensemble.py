@@ -186,6 +186,30 @@ def test_query_loss_pl_on_rankings_and_bt_on_their_broken_pairs():
     torch.testing.assert_close(total / count, bradley_terry_nll(scores.gather(1, winner), scores.gather(1, loser), 1.0))
 
 
+def test_weak_orders_use_tied_pl_and_only_the_strict_pairs_for_bt():
+    from rankrl.reward.losses import strict_pairs
+
+    g = torch.Generator().manual_seed(0)
+    ranking = torch.stack([torch.randperm(4, generator=g) for _ in range(5)])
+    tiers = torch.tensor([[0, 0, 1, 2], [0, 1, 1, 1], [0, 1, 2, 3], [0, 0, 1, 1], [0, 1, 2, 2]])
+    group = trainer.QueryGroup("ranking", torch.arange(20).view(5, 4), ranking, None, tiers)
+    scores = torch.randn(5, 4, generator=g)
+    idx = torch.arange(5)
+    total, count = trainer.query_loss(group, idx, scores, "pl")
+    torch.testing.assert_close(total / count, plackett_luce_nll(scores, ranking, tiers=tiers))
+    total, count = trainer.query_loss(group, idx, scores, "bt")
+    keep = strict_pairs(tiers)
+    assert count == int(keep.sum()) == 5 + 3 + 6 + 4 + 5
+    winner, loser = rank_break(ranking)
+    expected = bradley_terry_nll(scores.gather(1, winner)[keep], scores.gather(1, loser)[keep], 1.0)
+    torch.testing.assert_close(total / count, expected)
+    # the accuracy audit skips tied pairs too: a score that ties nothing right scores 1.0
+    row_scores = torch.zeros(20)
+    ordered = ranking + torch.arange(0, 20, 4).view(5, 1)
+    row_scores[ordered.reshape(-1)] = -tiers.reshape(-1).float()
+    assert trainer.pairwise_accuracy([group], np.arange(5), row_scores) == 1.0
+
+
 def test_pairwise_accuracy_counts_implied_pairs_and_skips_ties():
     rankings = _group([[0, 1, 2]], [[2, 0, 1]])  # row 2 best, then 0, then 1
     pairs = _group([[0, 1], [1, 2], [0, 2]], [[0, 1]] * 3, torch.tensor([1.0, 0.5, 0.0]), kind="pair")

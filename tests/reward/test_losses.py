@@ -184,3 +184,41 @@ def test_maximum_likelihood_recovers_generating_scores_and_agrees_with_choix():
     # choix's iterative Luce spectral ranking converges to the (unregularised) ML estimate
     reference = choix.ilsr_rankings(len(truth), ranked_items, alpha=0.0, tol=1e-10)
     np.testing.assert_allclose(est, reference - reference.mean(), atol=1e-5)
+
+
+# --------------------------------------------------------------------------- weak orders
+
+
+def test_strict_tiers_give_the_strict_likelihood():
+    torch.manual_seed(1)
+    scores = torch.randn(6, 5, dtype=torch.float64)
+    ranking = torch.stack([torch.randperm(5) for _ in range(6)])
+    strict = torch.arange(5).expand(6, 5)
+    assert torch.allclose(plackett_luce_nll(scores, ranking, "none", tiers=strict), plackett_luce_nll(scores, ranking, "none"))
+
+
+def test_tied_pl_is_breslow_by_hand():
+    s = torch.tensor([[1.0, -0.5, 2.0, 0.3]], dtype=torch.float64)
+    ranking = torch.tensor([[2, 0, 1, 3]])  # item 2 best, then {0, 1} tied, then 3
+    tiers = torch.tensor([[0, 1, 1, 2]])
+    lse = lambda *v: math.log(sum(math.exp(x) for x in v))
+    a, b, c, d = s[0].tolist()
+    expected = (lse(a, b, c, d) - c) + (lse(a, b, d) - a) + (lse(a, b, d) - b) + 0.0
+    assert plackett_luce_nll(s, ranking, tiers=tiers).item() == pytest.approx(expected, rel=1e-12)
+
+
+def test_tied_pl_does_not_prefer_either_tied_item():
+    s = torch.zeros(1, 3, dtype=torch.float64, requires_grad=True)
+    plackett_luce_nll(s, torch.tensor([[0, 1, 2]]), tiers=torch.tensor([[0, 0, 1]])).backward()
+    assert s.grad[0, 0] == pytest.approx(s.grad[0, 1].item())  # both tied items pushed up alike
+    assert s.grad[0, 0] < 0 < s.grad[0, 2]
+
+
+def test_strict_pairs_drop_pairs_within_a_tier():
+    from rankrl.reward.losses import strict_pairs
+
+    tiers = torch.tensor([[0, 0, 1, 2]])
+    winner, loser = rank_break(torch.tensor([[3, 1, 0, 2]]))
+    keep = strict_pairs(tiers)
+    assert keep.tolist() == [[False, True, True, True, True, True]]
+    assert (winner[keep].tolist(), loser[keep].tolist()) == ([3, 3, 1, 1, 0], [0, 2, 0, 2, 2])

@@ -35,11 +35,53 @@ def test_rational_teacher_returns_the_true_order():
 
 
 def test_exact_ties_are_broken_at_random_not_by_position():
-    teacher = SimulatedTeacher(TeacherConfig(), seed=0)
+    teacher = SimulatedTeacher(TeacherConfig(ties="random"), seed=0)
     results = teacher.answer([q(i, [0.0, 0.0, 0.5]) for i in range(400)])
     firsts = np.array([r.ranking[1] for r in results])  # the two tied frames come second and third
-    assert all(r.ranking[0] == 2 for r in results)
+    assert all(r.ranking[0] == 2 and r.tiers is None for r in results)
     assert 0.4 < np.mean(firsts == 0) < 0.6
+
+
+def test_weak_ties_put_equal_frames_in_one_tier():
+    teacher = SimulatedTeacher(TeacherConfig(), seed=0)  # ties="weak" is the default
+    (r,) = teacher.answer([q(0, [0.0, 0.7, 0.0, 0.3, 0.7])])
+    assert r.tiers == [0, 0, 1, 2, 2]
+    assert sorted(r.ranking[:2]) == [1, 4] and r.ranking[2] == 3 and sorted(r.ranking[3:]) == [0, 2]
+    assert r.audit["kendall_tau"] == 1.0  # pairs of equal progress are not scored
+    strict = teacher.answer([q(1, [0.1, 0.2, 0.3])])[0]
+    assert strict.tiers is None and strict.ranking == [2, 1, 0]
+
+
+def test_weak_ties_of_identical_frames_abstain_for_lists_and_tie_pairs():
+    teacher = SimulatedTeacher(TeacherConfig(), seed=0)
+    lst, pair, rlvlmf = teacher.answer([q(0, [0.2] * 4), q(1, [0.0, 0.0], "pair"), q(2, [0.0, 0.0], "rlvlmf")])
+    assert lst.abstained and lst.reason == "all-equal"
+    assert pair.tie and pair.answered and pair.reason == "equal"
+    assert rlvlmf.abstained  # RL-VLM-F's -1: "no meaningful difference" is dropped
+
+
+def test_abstain_ties_mode_abstains_on_any_tie():
+    teacher = SimulatedTeacher(TeacherConfig(ties="abstain"), seed=0)
+    tied, clean = teacher.answer([q(0, [0.0, 0.0, 0.5]), q(1, [0.0, 0.1, 0.5])])
+    assert tied.abstained and tied.reason == "tie" and clean.answered
+
+
+def test_prompt_cue_orders_frames_of_equal_progress():
+    def cued(i, progress, cue):
+        return Query(f"c{i}", "rank", [JPEG] * len(progress), list(range(len(progress))), progress, "button-press", cue)
+
+    teacher = SimulatedTeacher(TeacherConfig(), seed=0)
+    (r,) = teacher.answer([cued(0, [0.0, 0.0, 0.0, 0.5], [-0.3, -0.1, -0.2, -0.9])])
+    assert r.ranking == [3, 1, 2, 0] and r.tiers is None  # progress first, then the cue
+    off = SimulatedTeacher(TeacherConfig(prompt_cues=False), seed=0)
+    (r,) = off.answer([cued(1, [0.0, 0.0, 0.0, 0.5], [-0.3, -0.1, -0.2, -0.9])])
+    assert r.ranking[0] == 3 and r.tiers == [0, 1, 1, 1]
+
+
+def test_a_mistake_on_a_weak_order_swaps_neighbouring_tiers():
+    teacher = SimulatedTeacher(TeacherConfig(mistake_prob=1.0), seed=0)
+    for r in teacher.answer([q(i, [0.0, 0.0, 0.5]) for i in range(20)]):
+        assert r.raw == "mistake" and r.tiers == [0, 0, 1] and r.ranking[2] == 2  # {0, 1} now above 2
 
 
 def test_mistake_rate_matches_epsilon():

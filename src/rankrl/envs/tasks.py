@@ -239,6 +239,24 @@ def _obj_to_target_now(env: Any, obs: np.ndarray) -> float:
     return float(info["obj_to_target"])
 
 
+def _hand_closeness_to_button(states: np.ndarray) -> np.ndarray:
+    """Minus the hand's distance to the button cap (observation[0:3] and [4:7] in Button Press)."""
+    states = np.asarray(states, dtype=np.float64)
+    return -np.linalg.norm(states[:, 0:3] - states[:, 4:7], axis=1)
+
+
+def prompt_cue(task: str) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The ground truth of the rule a task's prompt gives for frames of equal progress, or None.
+
+    Only Button Press's prompt names one: "Only when shaft lengths are visually
+    tied, prefer the white-and-cyan fingertips closer to, aligned with, and
+    pushing the red cap."  The returned function maps states [N, D] (the state
+    after each step, as stored with the frame) to scores [N], higher is better.
+    The simulated teacher uses it to stand in for a VLM that follows the prompt.
+    """
+    return _hand_closeness_to_button if short_name(task) == "button-press" else None
+
+
 def make_progress(task: str) -> Progress:
     """The progress signal of a Meta-World task (short or full name)."""
     name = short_name(task)

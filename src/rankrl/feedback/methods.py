@@ -54,8 +54,14 @@ def build_queries(
     progress: np.ndarray | None,
     task: str,
     iteration: int,
+    cues: np.ndarray | None = None,
 ) -> list[Query]:
-    """One :class:`Query` per row of ``uid_groups`` ([M, n] frame uids)."""
+    """One :class:`Query` per row of ``uid_groups`` ([M, n] frame uids).
+
+    ``progress`` and ``cues`` ([M, n] each, optional) are the frames' ground truth
+    for the simulated teacher and the audit: task progress, and the prompt's
+    tie-break cue (:func:`rankrl.envs.tasks.prompt_cue`).
+    """
     kind = QUERY_KIND[method]
     queries = []
     for q, uids in enumerate(uid_groups):
@@ -67,6 +73,7 @@ def build_queries(
                 uids=[int(u) for u in uids],
                 progress=None if progress is None else [float(p) for p in progress[q]],
                 task=task,
+                cue=None if cues is None else [float(c) for c in cues[q]],
             )
         )
     return queries
@@ -106,7 +113,10 @@ def store_labels(
             stats.abstained += 1
             continue
         if QUERY_KIND[method] == "rank":
-            dataset.add_ranking(query.uids, list(result.ranking), teacher_name, iteration, inputs(query.uids))
+            dataset.add_ranking(
+                query.uids, list(result.ranking), teacher_name, iteration, inputs(query.uids), tiers=result.tiers
+            )
+            stats.ties += int(result.tiers is not None)
         else:
             a, b = query.uids
             label = 0.5 if result.tie else (1.0 if result.ranking[0] == 0 else 0.0)

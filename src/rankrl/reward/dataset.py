@@ -3,7 +3,9 @@
 A label is either
 
 * a **ranking**: K frame uids (in the order they were shown) and ``order``, the
-  positions into those uids from best to worst; or
+  positions into those uids from best to worst, with ``tiers``, the tier of
+  each rank position (``0, 1, ..., K-1`` for a strict ranking; equal values
+  for frames the teacher called equal, see :mod:`rankrl.reward.losses`); or
 * a **pair**: ``(uid_a, uid_b)`` and ``label`` = P(a preferred): 1, 0, or 0.5
   for a tie (any value in [0, 1] is accepted as a soft target);
 
@@ -49,6 +51,7 @@ class RankingTable:
     order: np.ndarray  # int64 [n, K], positions into uids, best -> worst
     teacher: np.ndarray  # int64 [n], index into PreferenceDataset.teacher_names
     iteration: np.ndarray  # int64 [n]
+    tiers: np.ndarray  # int64 [n, K], tier of each rank position (arange(K) when strict)
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,7 @@ class PreferenceDataset:
         self.input_kind: str | None = input_kind
         self._rank_uids: list[np.ndarray] = []
         self._rank_order: list[np.ndarray] = []
+        self._rank_tiers: list[np.ndarray] = []
         self._rank_teacher: list[int] = []
         self._rank_iter: list[int] = []
         self._pair_uids: list[tuple[int, int]] = []
@@ -88,7 +92,13 @@ class PreferenceDataset:
     # ------------------------------------------------------------------ adding labels
 
     def add_ranking(
-        self, uids: Sequence[int], order: Sequence[int], teacher: str, iteration: int, inputs: Inputs
+        self,
+        uids: Sequence[int],
+        order: Sequence[int],
+        teacher: str,
+        iteration: int,
+        inputs: Inputs,
+        tiers: Sequence[int] | None = None,
     ) -> None:
         """Add one ranking.
 
@@ -99,17 +109,31 @@ class PreferenceDataset:
             iteration: feedback iteration the label was given in.
             inputs: the K inputs aligned with ``uids`` (JPEG bytes or state vectors),
                 or a mapping uid -> input covering them.
+            tiers: for a weak order, the tier of each rank position: starts at 0 and
+                rises by 0 (tied with the previous) or 1, with at least two tiers.
+                None: a strict ranking.
+
+        Raises:
+            ValueError: a malformed uid list, order, tiers, iteration, teacher or input.
         """
         uid_arr = self._check_uids(uids)
         k = len(uid_arr)
         order_arr = np.asarray(order, dtype=np.int64).reshape(-1)
         if order_arr.shape != (k,) or not np.array_equal(np.sort(order_arr), np.arange(k)):
             raise ValueError(f"order must be a permutation of 0..{k - 1} (positions into uids), got {list(order)}")
+        tier_arr = np.arange(k, dtype=np.int64) if tiers is None else np.asarray(tiers, dtype=np.int64).reshape(-1)
+        steps = np.diff(tier_arr)
+        if tier_arr.shape != (k,) or tier_arr[0] != 0 or not np.isin(steps, (0, 1)).all() or tier_arr[-1] < 1:
+            raise ValueError(
+                f"tiers must give each of the {k} rank positions a tier, starting at 0 and rising by 0 or 1, "
+                f"with at least two tiers; got {list(tiers or [])}"
+            )
         iteration = self._check_iteration(iteration)
         self._check_teacher(teacher)
         self._store_inputs(uid_arr, inputs)  # validates every input before storing any
         self._rank_uids.append(uid_arr)
         self._rank_order.append(order_arr)
+        self._rank_tiers.append(tier_arr)
         self._rank_teacher.append(self._teacher_index(teacher))
         self._rank_iter.append(iteration)
         self._version += 1
@@ -193,6 +217,7 @@ class PreferenceDataset:
                 order=np.stack([self._rank_order[i] for i in idx]),
                 teacher=np.asarray(self._rank_teacher, dtype=np.int64)[idx],
                 iteration=np.asarray(self._rank_iter, dtype=np.int64)[idx],
+                tiers=np.stack([self._rank_tiers[i] for i in idx]),
             )
         return tables
 
@@ -217,6 +242,7 @@ class PreferenceDataset:
             "ranking_k": k,
             "ranking_uids": flat(self._rank_uids),
             "ranking_order": flat(self._rank_order),
+            "ranking_tiers": flat(self._rank_tiers),
             "ranking_teacher": np.asarray(self._rank_teacher, dtype=np.int64),
             "ranking_iteration": np.asarray(self._rank_iter, dtype=np.int64),
             "pair_uids": pairs.uids,
@@ -272,6 +298,10 @@ class PreferenceDataset:
         for i in range(len(labels["ranking_k"])):
             self._rank_uids.append(labels["ranking_uids"][bounds[i] : bounds[i + 1]].astype(np.int64))
             self._rank_order.append(labels["ranking_order"][bounds[i] : bounds[i + 1]].astype(np.int64))
+            if "ranking_tiers" in labels:
+                self._rank_tiers.append(labels["ranking_tiers"][bounds[i] : bounds[i + 1]].astype(np.int64))
+            else:  # saved before weak orders existed: every ranking is strict
+                self._rank_tiers.append(np.arange(bounds[i + 1] - bounds[i], dtype=np.int64))
         self._rank_teacher = labels["ranking_teacher"].tolist()
         self._rank_iter = labels["ranking_iteration"].tolist()
         self._pair_uids = [(int(a), int(b)) for a, b in labels["pair_uids"]]

@@ -19,6 +19,19 @@ Plackett-Luce: with ranked scores ``s_1 ≻ ... ≻ s_K`` the likelihood is
 The suffix log-sum-exps are one reverse cumulative ``logcumsumexp``, which is
 max-shifted internally and therefore stable for any score magnitude.  The last
 term (``k = K``) is identically zero and is left out.
+
+Weak orders (ties).  A teacher may answer with tied groups ("tiers"):
+``tiers[b, k]`` is the tier of the item at rank position ``k``, non-decreasing
+from 0, with equal values for tied items (a strict ranking is ``0, 1, ..., K-1``).
+Plackett-Luce then uses Breslow's approximation, the standard one for tied
+event times in Cox regression: every item of a tier is chosen from the same
+set, its own tier and all the tiers below it,
+
+    NLL = sum_k [ logsumexp(s_j : tier_j >= tier_k) - s_k ],
+
+which for a strict ranking is the formula above.  Bradley-Terry over a weak
+order (:func:`rank_break` with ``tiers``) keeps only the pairs of different
+tiers: two tied frames say nothing about which is better.
 """
 
 from __future__ import annotations
@@ -54,28 +67,48 @@ def _check_ranking(scores: torch.Tensor, ranking: torch.Tensor) -> None:
         raise ValueError(f"ranking must be a long (int64) tensor of item indices, got {ranking.dtype}")
 
 
-def plackett_luce_log_prob(scores: torch.Tensor, ranking: torch.Tensor) -> torch.Tensor:
+def _tier_starts(tiers: torch.Tensor) -> torch.Tensor:
+    """long [B, K]: for each rank position, the first position of its tier."""
+    k = tiers.shape[1]
+    positions = torch.arange(k, device=tiers.device).expand_as(tiers)
+    new_tier = torch.ones_like(tiers, dtype=torch.bool)
+    new_tier[:, 1:] = tiers[:, 1:] != tiers[:, :-1]
+    return torch.where(new_tier, positions, torch.zeros_like(positions)).cummax(dim=1).values
+
+
+def plackett_luce_log_prob(
+    scores: torch.Tensor, ranking: torch.Tensor, tiers: torch.Tensor | None = None
+) -> torch.Tensor:
     """Log-probability of each ranking under Plackett-Luce: a float tensor [B].
 
-    ``ranking`` must hold a permutation of ``0..K-1`` per row; this is not
-    checked here (it would need a host sync); :class:`PreferenceDataset`
-    validates rankings when they are added.
+    ``ranking`` must hold a permutation of ``0..K-1`` per row and ``tiers`` (if
+    given) non-decreasing tier indices per rank position; neither is checked
+    here (it would need a host sync); :class:`PreferenceDataset` validates
+    labels when they are added.
     """
     _check_ranking(scores, ranking)
     ordered = scores.gather(1, ranking)
     suffix_lse = torch.logcumsumexp(ordered.flip(1), dim=1).flip(1)
-    return (ordered - suffix_lse)[:, :-1].sum(dim=1)
+    if tiers is None:
+        return (ordered - suffix_lse)[:, :-1].sum(dim=1)
+    if tiers.shape != ranking.shape:
+        raise ValueError(f"tiers must be [B, K] like ranking, got {tuple(tiers.shape)} and {tuple(ranking.shape)}")
+    return (ordered - suffix_lse.gather(1, _tier_starts(tiers))).sum(dim=1)
 
 
-def plackett_luce_nll(scores: torch.Tensor, ranking: torch.Tensor, reduction: Reduction = "mean") -> torch.Tensor:
+def plackett_luce_nll(
+    scores: torch.Tensor, ranking: torch.Tensor, reduction: Reduction = "mean", tiers: torch.Tensor | None = None
+) -> torch.Tensor:
     """Negative log-likelihood of full rankings under Plackett-Luce.
 
     Args:
         scores: float [B, K], predicted rewards of the K items of each query.
         ranking: long [B, K], item indices of each query from best to worst.
         reduction: ``mean`` (default: mean over queries), ``sum`` or ``none`` ([B]).
+        tiers: optional long [B, K], the tier of each rank position for weak orders
+            (see the module docstring); None is a strict ranking.
     """
-    return _reduce(-plackett_luce_log_prob(scores, ranking), reduction)
+    return _reduce(-plackett_luce_log_prob(scores, ranking, tiers), reduction)
 
 
 def bradley_terry_nll(
@@ -111,3 +144,10 @@ def rank_break(ranking: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     k = ranking.shape[1]
     upper, lower = torch.triu_indices(k, k, offset=1, device=ranking.device)
     return ranking[:, upper], ranking[:, lower]
+
+
+def strict_pairs(tiers: torch.Tensor) -> torch.Tensor:
+    """bool [B, K(K-1)/2]: which of :func:`rank_break`'s pairs join different tiers (are real preferences)."""
+    k = tiers.shape[1]
+    upper, lower = torch.triu_indices(k, k, offset=1, device=tiers.device)
+    return tiers[:, upper] != tiers[:, lower]

@@ -37,7 +37,7 @@ from torch import nn
 from rankrl.buffer.frames import decode_jpegs
 from rankrl.config import ConfigError, RewardConfig
 from rankrl.reward.dataset import PreferenceDataset
-from rankrl.reward.losses import bradley_terry_nll, plackett_luce_nll, rank_break
+from rankrl.reward.losses import bradley_terry_nll, plackett_luce_nll, rank_break, strict_pairs
 
 MODES = ("pl", "bt")
 _METHOD_MODES = {"pl": "pl", "bt-kwise": "bt", "bt-pairwise": "bt", "rl-vlm-f": "bt"}
@@ -174,6 +174,11 @@ class QueryGroup:
     rows: torch.Tensor  # long [n, K]: cache rows of the items, in the order shown
     ranking: torch.Tensor  # long [n, K]: item positions best -> worst (pairs: [0, 1])
     label: torch.Tensor | None  # float [n]: P(first item preferred), pairs only
+    tiers: torch.Tensor | None = None  # long [n, K]: tier per rank position, rankings only
+
+    def __post_init__(self) -> None:
+        k = self.ranking.shape[1]
+        self.strict = self.tiers is None or bool((self.tiers == torch.arange(k, device=self.tiers.device)).all())
 
     def __len__(self) -> int:
         return self.rows.shape[0]
@@ -184,7 +189,7 @@ def build_groups(dataset: PreferenceDataset, cache: InputCache) -> list[QueryGro
     device = cache.device
     as_long = lambda a: torch.as_tensor(np.asarray(a, np.int64), device=device)
     groups = [
-        QueryGroup("ranking", as_long(cache.rows(t.uids)), as_long(t.order), None)
+        QueryGroup("ranking", as_long(cache.rows(t.uids)), as_long(t.order), None, as_long(t.tiers))
         for _, t in sorted(dataset.ranking_tables().items())
     ]
     pairs = dataset.pair_table()
@@ -207,11 +212,21 @@ def query_loss(group: QueryGroup, idx: torch.Tensor, scores: torch.Tensor, mode:
         assert group.label is not None
         values = bradley_terry_nll(scores[:, 0], scores[:, 1], group.label[idx], reduction="none")
     elif mode == "pl":
-        values = plackett_luce_nll(scores, group.ranking[idx], reduction="none")
+        values = plackett_luce_nll(scores, group.ranking[idx], reduction="none", tiers=_tiers(group, idx))
     else:
         winner, loser = rank_break(group.ranking[idx])
         values = bradley_terry_nll(scores.gather(1, winner), scores.gather(1, loser), 1.0, reduction="none")
+        tiers = _tiers(group, idx)
+        if tiers is not None:
+            values = values[strict_pairs(tiers)]
     return values.sum(), values.numel()
+
+
+def _tiers(group: QueryGroup, idx: torch.Tensor) -> torch.Tensor | None:
+    """The tiers of queries ``idx``, or None when the whole group is strict (the fast path)."""
+    if group.tiers is None or group.strict:
+        return None
+    return group.tiers[idx]
 
 
 def pairwise_accuracy(groups: list[QueryGroup], ids: np.ndarray, row_scores: torch.Tensor) -> float:
@@ -229,6 +244,9 @@ def pairwise_accuracy(groups: list[QueryGroup], ids: np.ndarray, row_scores: tor
         if group.kind == "ranking":
             winner, loser = rank_break(group.ranking[idx])
             diff = scores.gather(1, winner) - scores.gather(1, loser)
+            tiers = _tiers(group, idx)
+            if tiers is not None:
+                diff = diff[strict_pairs(tiers)]
         else:
             assert group.label is not None
             label = group.label[idx]

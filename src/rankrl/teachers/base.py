@@ -49,6 +49,9 @@ class Query:
     uids: list[int]
     progress: Optional[list[float]]
     task: str
+    cue: Optional[list[float]] = None
+    """Ground truth of the task prompt's tie-break rule per frame, higher is better (Button Press:
+    minus the fingertips' distance to the button); None where the prompt names no such rule."""
 
     def __post_init__(self) -> None:
         if self.kind not in QUERY_KINDS:
@@ -75,8 +78,10 @@ class TeacherResult:
 
     ``ranking`` holds positions into ``query.jpegs`` from best to worst; for a
     pair ``[0, 1]`` means item 0 is preferred.  A tie (pairs only) has
-    ``tie=True`` and ``ranking=[0, 1]``.  ``shown_order[j]`` is the query
-    position that was shown to the VLM as image ``j + 1``.
+    ``tie=True`` and ``ranking=[0, 1]``.  A weak order (a ranking with tied
+    groups) sets ``tiers``: the tier of each rank position, as in
+    :meth:`rankrl.reward.PreferenceDataset.add_ranking`.  ``shown_order[j]`` is
+    the query position that was shown to the VLM as image ``j + 1``.
     """
 
     query_id: str
@@ -93,6 +98,7 @@ class TeacherResult:
     cost: float = 0.0
     cached: bool = False
     shown_order: Optional[list[int]] = None
+    tiers: Optional[list[int]] = None
     raw: Optional[str] = None
     audit: Optional[dict[str, Any]] = None
 

@@ -7,14 +7,21 @@ Noise models, applied in this order (each off unless configured):
    threshold, a pair query becomes a tie (label 0.5) and a list query (or an RL-VLM-F
    query, whose -1 means "no preference") abstains, because a complete strict ranking
    would be a guess.  For lists the test is on any two frames (adjacent in the true order).
-3. **rational** (``beta`` is None): sort by progress, best first; ties (equal up to the audit's
-   tolerance, 1e-6) are broken at random.  **stochastic** (``beta`` set): sample a ranking from Plackett-Luce with
-   scores ``beta * progress`` (Gumbel-max trick); ``beta = 0`` is uniformly random.
+3. **rational** (``beta`` is None): sort by progress, best first; frames of equal progress
+   (up to the audit's tolerance, 1e-6) are ordered by the prompt's cue where the task's
+   prompt names one and ``prompt_cues`` is on (Button Press: fingertips closer to the
+   button first, see :func:`rankrl.envs.tasks.prompt_cue`).  Frames still equal are
+   *tied*, and ``ties`` decides: ``weak`` answers a weak order (tied frames share a tier;
+   a pair becomes a tie; a list, or an RL-VLM-F pair, whose frames all tie abstains),
+   ``random`` breaks ties at random, ``abstain`` abstains.
+   **stochastic** (``beta`` set): sample a strict ranking from Plackett-Luce with scores
+   ``beta * progress`` (Gumbel-max trick); ``beta = 0`` is uniformly random.
 4. **mistake** (``mistake_prob`` = epsilon): with probability epsilon corrupt the ranking
-   by swapping one uniformly chosen pair of neighbours in it (``corruption="swap"``), or by
-   reversing it (``corruption="reverse"``).  Both are B-Pref's label flip when K = 2; the
-   swap is the smallest change that makes the answer wrong, so the mistake rate is exactly
-   the rate of answers that differ from the noiseless one.  Ties are not corrupted.
+   by swapping one uniformly chosen pair of neighbouring tiers in it (``corruption="swap"``;
+   in a strict ranking every frame is its own tier), or by reversing it
+   (``corruption="reverse"``).  Both are B-Pref's label flip when K = 2; the swap is the
+   smallest change that makes the answer wrong, so the mistake rate is exactly the rate
+   of answers that differ from the noiseless one.  Pair ties are not corrupted.
 
 Randomness comes from a generator seeded by ``(seed, query_id)``: the same query gets the
 same answer in any order, batch or resumed run.  ``requests`` counts the calls a VLM would
@@ -42,10 +49,27 @@ def query_rng(seed: int, query_id: str) -> np.random.Generator:
     return np.random.default_rng([int(seed), digest])
 
 
+def rational_order(
+    progress: np.ndarray, rng: np.random.Generator, cue: Optional[np.ndarray] = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(ranking, tiers)``: best-first positions by progress, then by ``cue`` (higher first).
+
+    Values equal up to ``PROGRESS_TOL`` count as equal; frames equal on both keys
+    share a tier and are listed in random order.  ``tiers`` is ``0..K-1`` when
+    nothing ties.
+    """
+    keys = [-np.round(np.asarray(progress, np.float64) / PROGRESS_TOL)]
+    if cue is not None:
+        keys.insert(0, -np.round(np.asarray(cue, np.float64) / PROGRESS_TOL))
+    ranking = np.lexsort((rng.random(len(progress)), *keys))
+    sorted_keys = np.stack([key[ranking] for key in keys])
+    new_tier = np.concatenate([[False], (np.diff(sorted_keys, axis=1) != 0).any(axis=0)])
+    return ranking, np.cumsum(new_tier)
+
+
 def rational_ranking(progress: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Best-first positions by progress; values equal up to ``PROGRESS_TOL`` are ties, broken at random."""
-    levels = np.round(progress / PROGRESS_TOL)
-    return np.lexsort((rng.random(progress.shape[0]), -levels))
+    return rational_order(progress, rng)[0]
 
 
 def plackett_luce_sample(progress: np.ndarray, beta: float, rng: np.random.Generator) -> np.ndarray:
@@ -53,14 +77,22 @@ def plackett_luce_sample(progress: np.ndarray, beta: float, rng: np.random.Gener
     return np.argsort(-(beta * progress + rng.gumbel(size=progress.shape[0])), kind="stable")
 
 
-def corrupt(ranking: np.ndarray, corruption: str, rng: np.random.Generator) -> np.ndarray:
-    """A ranking that differs from ``ranking`` (see the module docstring)."""
-    out = ranking.copy()
+def corrupt(
+    ranking: np.ndarray, corruption: str, rng: np.random.Generator, tiers: Optional[np.ndarray] = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(ranking, tiers)`` of an answer that differs from the given one (see the module docstring).
+
+    ``tiers`` None is a strict ranking; it needs at least two tiers.
+    """
+    tiers = np.arange(len(ranking)) if tiers is None else np.asarray(tiers)
+    groups = [ranking[tiers == t] for t in range(int(tiers[-1]) + 1)]
     if corruption == "reverse":
-        return out[::-1].copy()
-    i = int(rng.integers(0, out.shape[0] - 1))
-    out[[i, i + 1]] = out[[i + 1, i]]
-    return out
+        groups = groups[::-1]
+    else:
+        i = int(rng.integers(0, len(groups) - 1))
+        groups[i], groups[i + 1] = groups[i + 1], groups[i]
+    new_tiers = np.concatenate([np.full(len(g), t) for t, g in enumerate(groups)])
+    return np.concatenate(groups), new_tiers
 
 
 class SimulatedTeacher(Teacher):
@@ -113,14 +145,31 @@ class SimulatedTeacher(Teacher):
             if query.kind == "pair":
                 return TeacherResult(query.query_id, ranking=[0, 1], tie=True, reason="equal")
             return TeacherResult(query.query_id, abstained=True, reason="equal")
+        tiers: Optional[np.ndarray] = None
         if cfg.beta is None:
-            ranking = rational_ranking(p, rng)
+            cue = np.asarray(query.cue, np.float64) if cfg.prompt_cues and query.cue is not None else None
+            ranking, tiers = rational_order(p, rng, cue)
+            n_tiers = int(tiers[-1]) + 1
+            if n_tiers == len(p) or cfg.ties == "random":
+                tiers = None
+            elif cfg.ties == "abstain":
+                return TeacherResult(query.query_id, abstained=True, reason="tie")
+            elif n_tiers == 1:  # nothing to tell apart
+                if query.kind == "pair":
+                    return TeacherResult(query.query_id, ranking=[0, 1], tie=True, reason="equal")
+                return TeacherResult(query.query_id, abstained=True, reason="all-equal")
         else:
             ranking = plackett_luce_sample(p, cfg.beta, rng)
         mistake = cfg.mistake_prob > 0 and rng.random() < cfg.mistake_prob
         if mistake:
-            ranking = corrupt(ranking, self.corruption, rng)
-        return TeacherResult(query.query_id, ranking=ranking.tolist(), raw="mistake" if mistake else None)
+            ranking, corrupted_tiers = corrupt(ranking, self.corruption, rng, tiers)
+            tiers = None if tiers is None else corrupted_tiers
+        return TeacherResult(
+            query.query_id,
+            ranking=ranking.tolist(),
+            tiers=None if tiers is None else tiers.tolist(),
+            raw="mistake" if mistake else None,
+        )
 
     def state_dict(self) -> dict[str, Any]:
         d = super().state_dict()

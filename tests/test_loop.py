@@ -53,9 +53,12 @@ def test_every_method_runs_end_to_end(tmp_path, method):
     if method == "oracle":
         assert summary["labels"] == 0 and "reward" not in lines[-1]
     else:
-        assert summary["labels"] == feedback_iterations * m  # the rational teacher answers every query
+        # the rational teacher answers every query but those whose frames all look alike (weak ties)
+        assert summary["labels"] + summary["abstained_queries"] == feedback_iterations * m
+        assert summary["labels"] >= 1
         assert lines[-1]["dataset"]["labels"] == summary["labels"]
-        assert lines[-1]["reward"]["val_accuracy"] is not None
+        refits = [line["reward"] for line in lines if "reward" in line]  # iterations that stored labels
+        assert refits and refits[-1]["val_accuracy"] is not None
         assert summary["label_kendall_tau"] == pytest.approx(1.0)  # rational teacher agrees with ground truth
 
     with (tmp_path / "eval.csv").open() as f:
@@ -104,7 +107,8 @@ def test_relabel_covers_every_transition_after_the_buffer_wraps(tmp_path):
 
 
 def test_spend_cap_stops_querying_and_the_run_finishes(tmp_path):
-    cfg = tiny_config(**{"teacher.max_requests": 3})
+    # ties broken at random: every answered request is a label, none abstains
+    cfg = tiny_config(**{"teacher.max_requests": 3, "teacher.ties": "random"})
     summary = train(cfg, tmp_path)
     assert summary["status"] == "finished" and summary["env_steps"] == 600
     assert summary["teacher_requests"] == 3
@@ -115,9 +119,12 @@ def test_spend_cap_stops_querying_and_the_run_finishes(tmp_path):
 
 
 def test_state_reward_and_sampling_options_run(tmp_path):
-    cfg = tiny_config(**{"reward.input": "state", "loop.sampling": "state-diverse", "loop.method": "bt-kwise"})
+    random_ties = {"teacher.ties": "random"}  # every query becomes a label
+    cfg = tiny_config(
+        **{"reward.input": "state", "loop.sampling": "state-diverse", "loop.method": "bt-kwise", **random_ties}
+    )
     summary = train(cfg, tmp_path)
     assert summary["labels"] == 8
-    cfg = tiny_config(**{"loop.sampling": "entropy", "loop.k": 4})
+    cfg = tiny_config(**{"loop.sampling": "entropy", "loop.k": 4, **random_ties})
     summary = train(cfg, tmp_path / "entropy")
     assert summary["labels"] == 8

@@ -24,7 +24,7 @@ from typing import Any, Literal, Optional
 METHODS = ("pl", "bt-kwise", "bt-pairwise", "rl-vlm-f", "oracle")
 TEACHER_KINDS = ("sim", "openai")
 SAMPLINGS = ("uniform", "state-diverse", "disagreement", "entropy")
-ROBOT_VISIBILITY = ("transparent", "ghost", "visible")
+ROBOT_VISIBILITY = ("transparent", "fingertips", "ghost", "visible")
 INIT_STATES = ("random", "mt1", "fixed")
 REWARD_SCALES = ("bound", "none")
 TIE_MODES = ("weak", "random", "abstain")
@@ -62,7 +62,8 @@ class EnvConfig:
     """Degrees applied to frames of Meta-World's XML cameras, whose up-vector points down (paper: 180).
     Free cameras render upright and are not rotated."""
     robot: str = "transparent"
-    """Robot arm and gripper: ``transparent``, ``ghost`` (partly visible) or ``visible``."""
+    """Robot arm and gripper: ``transparent``, ``fingertips`` (only the gripper's white and cyan
+    fingers drawn), ``ghost`` (partly visible) or ``visible``."""
     max_episode_steps: int = 500
     init_states: str = "random"
     """Where each episode starts (Meta-World):
@@ -306,8 +307,13 @@ _SECTIONS: dict[str, type] = {
 
 
 def paper_preset() -> TrainConfig:
-    """The paper's hyperparameter table (see the module docstring)."""
-    return TrainConfig(preset="paper")
+    """The paper's hyperparameter table (see the module docstring), plus what the paper leaves out.
+
+    The paper does not say where episodes start.  Its Oracle learns Drawer Open in
+    100k steps only from a fixed start (RL-VLM-F's, whose protocol it follows), so
+    the preset uses ``env.init_states = "fixed"``; see docs/learning.md.
+    """
+    return TrainConfig(preset="paper", env=EnvConfig(init_states="fixed"))
 
 
 def quickstart_preset() -> TrainConfig:

@@ -15,7 +15,7 @@ Meta-World it
   render black; freeing at interpreter exit after EGL is terminated raises
   ``EGLError`` noise, so live renderers are closed by an ``atexit`` hook that
   runs before MuJoCo's EGL teardown;
-* hides the Sawyer (transparent / ghost / visible) and the marker sites.
+* hides the Sawyer (transparent / fingertips only / ghost / visible) and the marker sites.
 """
 
 from __future__ import annotations
@@ -35,8 +35,11 @@ import numpy as np  # noqa: E402
 from rankrl.config import ConfigError  # noqa: E402
 from rankrl.envs.tasks import FreeCamera  # noqa: E402
 
-ROBOT_ALPHA = {"transparent": 0.0, "ghost": 0.25, "visible": None}
+ROBOT_ALPHA = {"transparent": 0.0, "fingertips": 0.0, "ghost": 0.25, "visible": None}
 """Geom alpha of the robot per visibility mode (``None``: the model's own colours)."""
+
+FINGERTIP_BODIES = ("rightclaw", "rightpad", "leftclaw", "leftpad")
+"""The gripper's white and cyan fingers, which ``fingertips`` mode keeps opaque."""
 
 ROBOT_ROOT_BODY = "base"
 _SHOWN_SITE_GROUP = 5
@@ -114,6 +117,9 @@ def set_robot_visibility(model: mujoco.MjModel, mode: str, original_rgba: Option
     if alpha is not None:
         rgba[uses_material] = np.asarray(model.mat_rgba)[matid[uses_material]]
         rgba[:, 3] = alpha
+    if mode == "fingertips":
+        body_names = [model.body(b).name for b in np.asarray(model.geom_bodyid)[ids]]
+        rgba[np.isin(body_names, FINGERTIP_BODIES), 3] = 1.0
     model.geom_rgba[ids] = rgba
     return original_rgba
 

@@ -15,6 +15,7 @@ examples:
   rankrl sweep sweeps/paper.yaml --dry-run
   rankrl sweep sweeps/paper.yaml --backend local --workers 4 --set teacher.kind=sim
   rankrl sweep sweeps/paper.yaml --backend ray --address auto --num-gpus 0.25
+  rankrl sweep sweeps/reproduce.yaml --only '*/oracle/*'      # the runs whose id matches
 Rerunning the same command skips finished runs and resumes unfinished ones.
 """
 
@@ -31,7 +32,7 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from rankrl.sweep.orchestrate import dry_run, run_sweep
-    from rankrl.sweep.spec import Resources, load_sweep
+    from rankrl.sweep.spec import Resources, load_sweep, select_runs
 
     extra = _parse_set(args.set or [])
     if args.steps is not None:
@@ -39,6 +40,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise ConfigError("--steps", args.steps, "an integer >= 0")
         extra["loop.total_steps"] = args.steps
     spec = load_sweep(args.file, extra)
+    if args.only:
+        spec = select_runs(spec, args.only)
     out = Path(args.out) if args.out else spec.default_out()
     if args.dry_run:
         dry_run(spec, out)
@@ -83,6 +86,8 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--dry-run", action="store_true", help="list the runs and estimate teacher requests, tokens and cost")
     p.add_argument("--steps", type=int, default=None, help="override loop.total_steps of every run")
     p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="extra dotted override (repeatable)")
+    p.add_argument("--only", action="append", metavar="PATTERN",
+                   help="run only the runs whose id (task/method-k-m/seedN) matches this glob (repeatable)")
     p.add_argument("--num-cpus", type=float, default=None, help="CPUs per run (overrides the file's resources)")
     p.add_argument("--num-gpus", type=float, default=None, help="GPUs per run, fractions allowed (Ray)")
     p.add_argument("--max-retries", type=int, default=None, help="retries per failed run (default: the file's, or 1)")

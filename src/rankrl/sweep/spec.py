@@ -14,6 +14,7 @@ output directory.  The format is documented in ``docs/sweeps.md``.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import re
 from dataclasses import dataclass, field
@@ -311,6 +312,21 @@ def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dic
         max_retries=max_retries,
         source=source,
     )
+
+
+def select_runs(spec: SweepSpec, patterns: list[str]) -> SweepSpec:
+    """The runs of ``spec`` whose id matches any of the glob ``patterns``, in grid order.
+
+    Raises:
+        ConfigError: no run matches (the message lists a few run ids).
+    """
+    from fnmatch import fnmatchcase
+
+    runs = [r for r in spec.runs if any(fnmatchcase(r.run_id, p) for p in patterns)]
+    if not runs:
+        examples = ", ".join(r.run_id for r in spec.runs[:3])
+        raise ConfigError("--only", patterns, f"globs matching some run ids, e.g. {examples}")
+    return dataclasses.replace(spec, runs=runs)
 
 
 def load_sweep(path: str | Path, extra_overrides: Optional[dict[str, Any]] = None) -> SweepSpec:

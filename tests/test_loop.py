@@ -128,3 +128,39 @@ def test_state_reward_and_sampling_options_run(tmp_path):
     cfg = tiny_config(**{"loop.sampling": "entropy", "loop.k": 4, **random_ties})
     summary = train(cfg, tmp_path / "entropy")
     assert summary["labels"] == 8
+
+
+@pytest.mark.parametrize("method", ["oracle", "pl"])
+@pytest.mark.parametrize("scale", ["bound", "none"])
+def test_sac_sees_rewards_divided_by_their_bound(tmp_path, method, scale):
+    """``loop.reward_scale = bound``: the Oracle's Meta-World reward / 10, the learned reward / its clip."""
+    cfg = tiny_config(
+        **{"loop.method": method, "loop.reward_scale": scale, "loop.total_steps": 200, "loop.warmup_iterations": 0}
+    )
+    trainer = Trainer(cfg, tmp_path)
+    seen, expected = [], []
+    column = "gt_reward" if method == "oracle" else "learned_reward"
+    update = trainer.sac.update
+
+    def spy(batch):
+        seen.append(batch.reward.clone())
+        update(batch)
+
+    trainer.sac.update = spy
+    try:
+        for _ in range(cfg.iterations):
+            trainer.step_iteration()
+            if seen:
+                break
+        rewards = trainer.buffer.column(column)
+    finally:
+        trainer.close()
+    bound = 10.0 if method == "oracle" else cfg.reward.reward_clip
+    factor = 1.0 / bound if scale == "bound" else 1.0
+    assert trainer.reward_scale == pytest.approx(factor)
+    got = np.concatenate([s.numpy() for s in seen])
+    assert got.size > 0
+    if scale == "bound":
+        assert np.abs(got).max() <= 1.0 + 1e-6
+    # every reward SAC saw is a stored reward times the factor
+    assert np.isin(np.round(got / factor, 4), np.round(rewards, 4)).all()

@@ -287,3 +287,98 @@ def test_no_teardown_errors_at_interpreter_exit():
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr and "Exception ignored" not in result.stderr, result.stderr
     assert "EGL" not in result.stderr, result.stderr
+
+
+# --------------------------------------------------------------------------- initial states
+
+
+def _starts(env, seeds):
+    """(hand xyz, object xyz) after reset with each seed."""
+    out = []
+    for s in seeds:
+        obs, _ = env.reset(seed=s)
+        out.append(np.concatenate([obs[0:3], obs[4:7]]))
+    return np.array(out)
+
+
+def test_fixed_start_pins_the_object_and_moves_the_hand():
+    env = make_env("drawer-open", 0, _cfg("drawer-open", init_states="fixed"))
+    try:
+        starts = _starts(env, range(5))
+        assert np.ptp(starts, axis=0).max() < 1e-6  # every episode starts the same
+        assert env.unwrapped_env.obj_init_pos.tolist() == [0.0, 0.9, 0.0]
+        assert np.abs(starts[0, :3] - [0.0, 0.75, 0.15]).max() < 0.01  # RL-VLM-F's hand start
+    finally:
+        env.close()
+    moved = make_env(
+        "drawer-open", 0, _cfg("drawer-open", init_states="fixed", start_position=(0.05, 0.9, 0.0), hand_start=(0.0, 0.6, 0.2))
+    )
+    try:
+        start = _starts(moved, [0])[0]
+        assert moved.unwrapped_env.obj_init_pos.tolist() == [0.05, 0.9, 0.0]
+        assert np.abs(start[:3] - [0.0, 0.6, 0.2]).max() < 0.01
+    finally:
+        moved.close()
+
+
+def test_random_starts_differ_between_episodes():
+    env = make_env("drawer-open", 0, _cfg("drawer-open"))
+    try:
+        assert np.ptp(_starts(env, range(5))[:, 3]) > 0.02  # the drawer's x varies
+    finally:
+        env.close()
+
+
+def test_mt1_starts_come_from_metaworlds_50_positions():
+    import pickle
+
+    import metaworld
+
+    pool = np.stack([pickle.loads(t.data)["rand_vec"] for t in metaworld.MT1("button-press-v3", seed=3).train_tasks])
+    train = make_env("button-press", 3, _cfg("button-press", init_states="mt1"))
+    evaluation = make_env("button-press", 99, _cfg("button-press", init_states="mt1"), pool_seed=3)
+    try:
+        seen = []
+        for env in (train, evaluation):
+            for s in range(6):
+                env.reset(seed=s)
+                vec = env.unwrapped_env._last_rand_vec
+                assert np.isclose(pool, vec).all(axis=1).any()  # one of MT1's positions
+                seen.append(tuple(np.round(vec, 6)))
+        assert len(set(seen)) > 3
+        train.reset(seed=4)
+        first = train.unwrapped_env._last_rand_vec.copy()
+        train.reset(seed=4)
+        assert np.array_equal(first, train.unwrapped_env._last_rand_vec)  # same seed, same start
+    finally:
+        train.close()
+        evaluation.close()
+
+
+def test_bad_initial_state_settings_are_rejected_with_the_choices():
+    from rankrl.config import validate, TrainConfig
+
+    with pytest.raises(ConfigError, match="env.init_states.*random.*mt1.*fixed"):
+        validate(TrainConfig(env=EnvConfig(init_states="sometimes")))
+    with pytest.raises(ConfigError, match="env.start_position.*unless env.init_states is 'fixed'"):
+        validate(TrainConfig(env=EnvConfig(start_position=(0.0, 0.9, 0.0))))
+    with pytest.raises(ConfigError, match="env.hand_start.*3 numbers"):
+        validate(TrainConfig(env=EnvConfig(init_states="fixed", hand_start=(0.0, 0.6))))
+    with pytest.raises(ConfigError, match="env.init_states.*cartpole"):
+        validate(TrainConfig(env=EnvConfig(task="cartpole", init_states="fixed")))
+    with pytest.raises(ConfigError, match="env.start_position.*3 numbers for drawer-open"):
+        make_env("drawer-open", 0, _cfg("drawer-open", init_states="fixed", start_position=(0.0, 0.9)))
+
+
+def test_fingertips_mode_draws_only_the_fingers():
+    from rankrl.envs.render import FINGERTIP_BODIES
+
+    env = make_env("button-press", 0, _cfg("button-press", robot="fingertips"))
+    try:
+        model = env.unwrapped_env.model
+        ids = robot_geom_ids(model)
+        fingers = np.array([model.body(b).name in FINGERTIP_BODIES for b in model.geom_bodyid[ids]])
+        assert fingers.sum() == 4
+        assert (model.geom_rgba[ids[fingers], 3] == 1.0).all() and (model.geom_rgba[ids[~fingers], 3] == 0.0).all()
+    finally:
+        env.close()

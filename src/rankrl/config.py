@@ -311,9 +311,11 @@ def paper_preset() -> TrainConfig:
 
     The paper does not say where episodes start.  Its Oracle learns Drawer Open in
     100k steps only from a fixed start (RL-VLM-F's, whose protocol it follows), so
-    the preset uses ``env.init_states = "fixed"``; see docs/learning.md.
+    the preset uses ``env.init_states = "fixed"``.  Its robot is transparent, but
+    its Button Press prompt ranks by the "white-and-cyan fingertips", so its frames
+    showed them: ``env.robot = "fingertips"``.  See docs/learning.md.
     """
-    return TrainConfig(preset="paper", env=EnvConfig(init_states="fixed"))
+    return TrainConfig(preset="paper", env=EnvConfig(init_states="fixed", robot="fingertips"))
 
 
 def quickstart_preset() -> TrainConfig:

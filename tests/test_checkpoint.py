@@ -1,11 +1,19 @@
-"""Atomic checkpoints: the pointer moves only once a checkpoint is complete."""
+"""Atomic, verified checkpoints: the pointer moves only once a checkpoint is complete; a cut-short one is skipped."""
 
 from __future__ import annotations
 
 import pytest
 import torch
 
-from rankrl.checkpoint import checkpoint_dir, latest_checkpoint, load_checkpoint, save_checkpoint
+from rankrl.checkpoint import (
+    STATE_FILE,
+    checkpoint_dir,
+    latest_checkpoint,
+    load_checkpoint,
+    resume_point,
+    save_checkpoint,
+    verify,
+)
 
 
 def test_latest_points_at_the_newest_complete_checkpoint(tmp_path):
@@ -16,7 +24,9 @@ def test_latest_points_at_the_newest_complete_checkpoint(tmp_path):
     assert latest.name == "ckpt-00004"
     assert load_checkpoint(latest)["x"].item() == 2.0
     assert (latest / "extra.txt").read_text() == "hi"
-    assert sorted(p.name for p in checkpoint_dir(tmp_path).iterdir()) == ["LATEST", "ckpt-00004"]
+    assert sorted(p.name for p in checkpoint_dir(tmp_path).iterdir()) == ["LATEST", "ckpt-00002", "ckpt-00004"]
+    save_checkpoint(tmp_path, 6, {"x": torch.tensor([3.0])})  # the two newest are kept
+    assert sorted(p.name for p in checkpoint_dir(tmp_path).iterdir()) == ["LATEST", "ckpt-00004", "ckpt-00006"]
 
 
 def test_a_write_that_dies_leaves_the_previous_checkpoint(tmp_path):
@@ -36,7 +46,30 @@ def test_a_write_that_dies_leaves_the_previous_checkpoint(tmp_path):
     assert not list(checkpoint_dir(tmp_path).glob("*.tmp"))
 
 
-def test_pointer_to_a_missing_checkpoint_counts_as_none(tmp_path):
-    save_checkpoint(tmp_path, 2, {"x": 1})
-    (checkpoint_dir(tmp_path) / "LATEST").write_text("ckpt-00099\n")
-    assert latest_checkpoint(tmp_path) is None
+@pytest.mark.parametrize("damage", ["truncate", "flip", "delete-extra"])
+def test_a_checkpoint_cut_short_is_skipped_for_the_previous_one(tmp_path, damage):
+    save_checkpoint(tmp_path, 2, {"x": torch.arange(1000.0)}, extra_writer=lambda d: (d / "extra.txt").write_text("a"))
+    newest = save_checkpoint(tmp_path, 4, {"x": torch.arange(2000.0)}, extra_writer=lambda d: (d / "extra.txt").write_text("b"))
+    state = newest / STATE_FILE
+    if damage == "truncate":  # a power loss while the file was written
+        data = state.read_bytes()
+        state.write_bytes(data[: len(data) // 3])
+    elif damage == "flip":  # same size, other bytes
+        data = bytearray(state.read_bytes())
+        data[-100] ^= 0xFF
+        state.write_bytes(bytes(data))
+    else:
+        (newest / "extra.txt").unlink()
+    assert verify(newest) is not None
+    ckpt, skipped = resume_point(tmp_path)
+    assert ckpt.name == "ckpt-00002" and load_checkpoint(ckpt)["x"].shape == (1000,)
+    assert len(skipped) == 1 and skipped[0].startswith("ckpt-00004: ")
+    assert latest_checkpoint(tmp_path) == ckpt
+
+
+def test_no_complete_checkpoint_means_none(tmp_path):
+    assert resume_point(tmp_path) == (None, [])
+    only = save_checkpoint(tmp_path, 2, {"x": 1})
+    (only / STATE_FILE).write_bytes(b"")
+    ckpt, skipped = resume_point(tmp_path)
+    assert ckpt is None and "state.pt has 0 of" in skipped[0]

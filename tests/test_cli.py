@@ -66,8 +66,10 @@ def test_unknown_preset_and_method_list_the_choices(capsys):
     assert "bt-kwise" in capsys.readouterr().err
 
 
-def test_resume_takes_no_other_options(tmp_path, capsys):
+def test_resume_needs_a_run_directory_and_its_own_config(tmp_path, capsys):
     assert main(["train", "--resume", str(tmp_path), "--k", "3"]) == 2
-    assert "no other options" in capsys.readouterr().err
+    assert "not a run directory: it has no config.json" in capsys.readouterr().err
     assert main(["train", "--resume", str(tmp_path / "missing")]) == 2
-    assert "config.json" in capsys.readouterr().err
+    assert "no such run directory" in capsys.readouterr().err
+    assert main(["train", "--resume", str(tmp_path), "--preset", "quickstart"]) == 2
+    assert "drop --preset" in capsys.readouterr().err

@@ -10,7 +10,16 @@ from typing import Any, Optional, Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from rankrl.config import METHODS, PRESETS, TEACHER_KINDS, ConfigError, TrainConfig, get_preset, validate  # noqa: E402
+from rankrl.config import (  # noqa: E402
+    METHODS,
+    PRESETS,
+    TEACHER_KINDS,
+    ConfigError,
+    TrainConfig,
+    get_preset,
+    parse_error_line,
+    validate,
+)
 
 TRAIN_EPILOG = """\
 Every configuration field can be set with a dotted flag after the shortcuts, for example
@@ -36,7 +45,9 @@ def _train_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--m", type=int, help="queries per feedback iteration")
     p.add_argument("--teacher", choices=TEACHER_KINDS, help="sim (ground-truth progress) or openai (any compatible API)")
     p.add_argument("--seed", type=int)
-    p.add_argument("--out", type=Path, help="run directory")
+    p.add_argument("--out", type=Path, help="run directory (one that holds another run is refused)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="if --out holds another run, move it aside to OUT.old-TIME (never deleted) and start afresh")
     p.add_argument("--steps", type=int, help="total environment steps")
     p.add_argument("--base-url", help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1")
     p.add_argument("--model", help="VLM model name")
@@ -54,7 +65,7 @@ def build_train_config(args: argparse.Namespace, extra: Sequence[str]) -> TrainC
 
     if args.config is not None and args.preset is not None:
         raise ConfigError("--config", str(args.config), "either --config or --preset, not both")
-    cfg = TrainConfig.load(args.config) if args.config is not None else get_preset(args.preset or "paper")
+    cfg = _load_config_file(args.config) if args.config is not None else get_preset(args.preset or "paper")
     shortcuts = {
         ("env", "task"): args.task,
         ("loop", "method"): args.method,
@@ -82,6 +93,25 @@ def build_train_config(args: argparse.Namespace, extra: Sequence[str]) -> TrainC
     return validate(cfg)
 
 
+def _load_config_file(path: Path) -> TrainConfig:
+    """A config.json named by --config, with one-line errors for a missing or malformed file."""
+    import json
+
+    if not path.is_file():
+        raise ConfigError("--config", str(path), "an existing config.json file (no such file)")
+    try:
+        return TrainConfig.load(path)
+    except json.JSONDecodeError as err:
+        raise ConfigError("--config", str(path), f"a JSON file ({parse_error_line(err)})") from None
+    except ConfigError as err:
+        raise ConfigError(f"--config {path}: {err.field_name}", err.value, err.expected) from None
+    except (TypeError, AttributeError) as err:
+        raise ConfigError("--config", str(path), f"a rankrl config.json ({err})") from None
+
+
+RESUME_FORBIDDEN = ("preset", "config")
+
+
 def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
     from rankrl.loop import default_run_dir, train
     from rankrl.progress import print_run_summary
@@ -92,21 +122,33 @@ def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
         tyro.cli(TrainConfig, default=get_preset(args.preset or "paper"), args=["--help"], prog="rankrl train")
         return 0
     if args.resume is not None:
+        from rankrl.rundir import RunDirError, config_differences, describe_run, load_run_config, run_state
+
         run_dir = args.resume
-        given = [k for k in ("preset", "config", "task", "method", "k", "m", "teacher", "seed", "steps", "out") if getattr(args, k) is not None]
-        if given or extra:
-            raise ConfigError("--resume", str(run_dir), f"no other options (got {given + list(extra)}): a resumed run keeps its saved config.json")
-        cfg_path = run_dir / "config.json"
-        if not cfg_path.exists():
-            raise ConfigError("--resume", str(run_dir), "a run directory holding config.json")
-        cfg = TrainConfig.load(cfg_path)
-        if args.no_progress:
-            cfg.log.progress_bar = False
+        clash = [f"--{k}" for k in RESUME_FORBIDDEN if getattr(args, k) is not None]
+        if args.overwrite:
+            clash.append("--overwrite")
+        if args.out is not None and Path(args.out).resolve() != Path(run_dir).resolve():
+            clash.append("--out")
+        if clash:
+            raise RunDirError(run_dir, f"--resume takes the run's own config.json; drop {', '.join(clash)}")
+        cfg = load_run_config(run_dir)
+        if run_state(run_dir) == "finished":
+            print(f"{run_dir}: already finished ({describe_run(run_dir)}); nothing to do.")
+            return 0
+        args.config, args.out = run_dir / "config.json", None
+        wanted = build_train_config(args, extra)
+        diffs = config_differences(cfg, wanted)
+        if diffs:
+            raise RunDirError(
+                run_dir, f"these options contradict its config.json: {'; '.join(diffs)} (a resumed run keeps its settings)"
+            )
+        cfg.log.progress_bar = wanted.log.progress_bar
         summary = train(cfg, run_dir, resume=True)
     else:
         cfg = build_train_config(args, extra)
         run_dir = Path(cfg.log.out) if cfg.log.out else default_run_dir(cfg)
-        summary = train(cfg, run_dir)
+        summary = train(cfg, run_dir, overwrite=args.overwrite)
     print_run_summary(run_dir, summary)
     return 0
 

@@ -48,6 +48,16 @@ class ConfigError(ValueError):
         super().__init__(f"invalid value for {field_name}: {value!r} (expected {expected})")
 
 
+def parse_error_line(err: Exception) -> str:
+    """A JSON or YAML parse error in one line: what went wrong and where."""
+    mark = getattr(err, "problem_mark", None)  # PyYAML's message spans several lines
+    if mark is not None:
+        return f"{getattr(err, 'problem', None) or 'invalid YAML'} at line {mark.line + 1}, column {mark.column + 1}"
+    if isinstance(err, json.JSONDecodeError):
+        return f"{err.msg} at line {err.lineno}, column {err.colno}"
+    return str(err).splitlines()[0] if str(err) else type(err).__name__
+
+
 @dataclass
 class EnvConfig:
     """Environment and rendering."""

@@ -33,7 +33,7 @@ import torch
 from rankrl import feedback
 from rankrl.buffer.frames import FrameStore
 from rankrl.buffer.replay import ReplayBuffer
-from rankrl.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
+from rankrl.checkpoint import load_checkpoint, resume_point, save_checkpoint
 from rankrl.config import TrainConfig, validate
 from rankrl.devices import resolve_device
 from rankrl.envs import make_env
@@ -143,10 +143,19 @@ class Trainer:
         self.budget_notice_logged = False
 
         start_iteration = None
+        self.resume_notes: list[str] = []
         if resume:
-            ckpt = latest_checkpoint(self.run_dir)
+            ckpt, skipped = resume_point(self.run_dir)
             if ckpt is None:
-                raise FileNotFoundError(f"--resume: no complete checkpoint in {self.run_dir / 'checkpoints'}")
+                from rankrl.rundir import RunDirError
+
+                every = cfg.log.checkpoint_every
+                raise RunDirError(
+                    self.run_dir,
+                    f"no complete checkpoint to resume from ({'; '.join(skipped) or f'the first is written after iteration {every}'}); "
+                    f"start it again with `rankrl train --config {self.run_dir}/config.json --out {self.run_dir} --overwrite`",
+                )
+            self.resume_notes = [f"skipped incomplete checkpoint {s}" for s in skipped]
             self._restore(ckpt)
             start_iteration = self.iteration
         self.log = RunLog(self.run_dir, cfg.log, cfg.to_dict(), resume_iteration=start_iteration)
@@ -478,6 +487,8 @@ class Trainer:
         show = self.cfg.log.progress_bar if progress_bar is None else progress_bar
         try:
             with TrainProgress(self.n_iterations, self.cfg.loop.total_steps, enabled=show) as bar:
+                for note in self.resume_notes:
+                    bar.note(note)
                 bar.update(self.iteration, self.env_step, self.last_eval, self._teacher_brief())
                 while self.iteration < self.n_iterations:
                     line = self.step_iteration()
@@ -504,8 +515,40 @@ class Trainer:
         self.eval_env.close()
 
 
-def train(cfg: TrainConfig, out: Optional[Path] = None, resume: bool = False, progress_bar: Optional[bool] = None) -> dict[str, Any]:
-    """Run (or resume) one training run; returns its summary (also written to ``summary.json``)."""
+def train(
+    cfg: TrainConfig,
+    out: Optional[Path] = None,
+    resume: bool = False,
+    progress_bar: Optional[bool] = None,
+    overwrite: bool = False,
+) -> dict[str, Any]:
+    """Run (or resume) one training run; returns its summary (also written to ``summary.json``).
+
+    Args:
+        cfg: the run's configuration (validated here).
+        out: the run directory (default: ``cfg.log.out``, else ``runs/<task>-<method>-...``).
+        resume: continue from the newest complete checkpoint; a finished run is returned as it is.
+        progress_bar: show the live progress bar (default: ``cfg.log.progress_bar``).
+        overwrite: a fresh run in a directory that holds another run moves that run aside
+            (to ``<dir>.old-<time>``) instead of refusing.
+
+    Raises:
+        RunDirError: the directory holds another run, is in use by another process, cannot
+            be written, or (resume) has no complete checkpoint.
+    """
+    from rankrl.rundir import RunLock, prepare_fresh, read_summary
+
     run_dir = Path(out) if out is not None else Path(cfg.log.out) if cfg.log.out else default_run_dir(cfg)
     cfg.log.out = str(run_dir)
-    return Trainer(cfg, run_dir, resume=resume).run(progress_bar=progress_bar)
+    if resume:
+        summary = read_summary(run_dir)
+        if summary is not None and summary.get("status") == "finished":
+            return summary  # nothing to do, and nothing is touched
+    lock = RunLock(run_dir).acquire()
+    try:
+        if not resume and prepare_fresh(run_dir, cfg, overwrite) is not None:
+            lock.release()  # the old run, lock file included, was moved aside
+            lock = RunLock(run_dir).acquire()
+        return Trainer(cfg, run_dir, resume=resume).run(progress_bar=progress_bar)
+    finally:
+        lock.release()

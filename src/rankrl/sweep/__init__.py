@@ -6,7 +6,7 @@ See ``docs/sweeps.md`` for the file format, the backends and the dry-run estimat
 from rankrl.sweep.estimate import RunEstimate, estimate_run
 from rankrl.sweep.execute import RunOutcome, execute_run, train_command
 from rankrl.sweep.orchestrate import dry_run, estimate_sweep, run_sweep
-from rankrl.sweep.rundir import has_checkpoint, prepare_run_dir, run_state
+from rankrl.rundir import has_checkpoint, prepare_run_dir, run_state
 from rankrl.sweep.spec import Resources, RunSpec, SweepSpec, config_key, load_sweep, parse_config_key, parse_sweep
 
 __all__ = [

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Callable, Literal, Optional
 
 from rankrl.config import TrainConfig
-from rankrl.sweep.rundir import CONFIG_FILE, has_checkpoint, read_summary, run_state
+from rankrl.rundir import CONFIG_FILE, has_checkpoint, read_summary, run_state
 
 Runner = Callable[[TrainConfig, Path, bool], dict]
 """``runner(cfg, run_dir, resume) -> summary``: the signature of :func:`rankrl.loop.train`."""

@@ -18,7 +18,7 @@ from typing import IO, Optional
 
 from rankrl.sweep.display import SweepProgress
 from rankrl.sweep.execute import LOG_FILE, CommandFactory, RunOutcome, train_command
-from rankrl.sweep.rundir import has_checkpoint, run_state
+from rankrl.rundir import has_checkpoint, run_state
 
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 

@@ -21,7 +21,7 @@ from rankrl.sweep import execute
 from rankrl.sweep.display import SweepProgress, print_summary
 from rankrl.sweep.estimate import RunEstimate, estimate_run
 from rankrl.sweep.execute import CommandFactory, Runner, RunOutcome
-from rankrl.sweep.rundir import prepare_run_dir, run_state
+from rankrl.rundir import prepare_run_dir, run_state
 from rankrl.sweep.spec import Resources, SweepSpec
 
 Backend = Literal["local", "ray"]

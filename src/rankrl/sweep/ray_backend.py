@@ -38,7 +38,7 @@ def _ray_execute(run_dir: str, runner: Optional[Runner], threads: int) -> dict[s
     """One attempt of one run inside a Ray worker."""
     import torch
 
-    from rankrl.sweep.rundir import has_checkpoint
+    from rankrl.rundir import has_checkpoint
 
     torch.set_num_threads(threads)
     start = time.monotonic()

@@ -31,6 +31,7 @@ from rankrl.config import (
     TrainConfig,
     apply_overrides,
     get_preset,
+    parse_error_line,
     validate,
 )
 
@@ -337,7 +338,7 @@ def load_sweep(path: str | Path, extra_overrides: Optional[dict[str, Any]] = Non
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
-        raise ConfigError("sweep file", str(path), f"valid YAML ({err})") from None
+        raise ConfigError("sweep file", str(path), f"valid YAML ({parse_error_line(err)})") from None
     try:
         return parse_sweep(data, name=path.stem, extra_overrides=extra_overrides, source=path)
     except ConfigError as err:

@@ -28,7 +28,7 @@ import math
 from pathlib import Path
 from typing import Any, Optional
 
-from rankrl.config import ConfigError
+from rankrl.config import ConfigError, parse_error_line
 
 log = logging.getLogger(__name__)
 
@@ -80,7 +80,7 @@ def load_prices(path: Optional[str | Path] = None) -> Prices:
         try:
             user = json.loads(p.read_text())
         except ValueError as exc:
-            raise ConfigError("teacher.prices_file", str(path), f"valid JSON ({exc})") from None
+            raise ConfigError("teacher.prices_file", str(path), f"valid JSON ({parse_error_line(exc)})") from None
         prices.update(_entries(user, str(path)))
     return prices
 

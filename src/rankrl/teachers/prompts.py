@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
-from rankrl.config import ConfigError
+from rankrl.config import ConfigError, parse_error_line
 
 PAPER_TASK_DESCRIPTIONS: dict[str, str] = {
     "drawer-open": (
@@ -228,12 +228,13 @@ def _read_file(path: str | Path) -> dict[str, Any]:
     if not p.is_file():
         raise ConfigError("teacher.prompts_file", str(path), "an existing YAML or JSON file")
     text = p.read_text()
-    if p.suffix.lower() == ".json":
-        data = json.loads(text)
-    else:
-        import yaml
+    import yaml
 
-        data = yaml.safe_load(text)
+    try:
+        data = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (ValueError, yaml.YAMLError) as err:
+        kind = "JSON" if p.suffix.lower() == ".json" else "YAML"
+        raise ConfigError("teacher.prompts_file", str(path), f"valid {kind} ({parse_error_line(err)})") from None
     if not isinstance(data, dict):
         raise ConfigError("teacher.prompts_file", str(path), f"a mapping with keys among {list(_KEYS)}")
     return data

@@ -1,0 +1,209 @@
+"""Run directories are never lost: the real CLI in a subprocess, its exit status, its message, and
+every earlier file byte for byte."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from loop_configs import tiny_config
+from rankrl.checkpoint import STATE_FILE, checkpoints
+from rankrl.loop import Trainer, train
+from rankrl.rundir import RunDirError, RunLock, describe_run, prepare_fresh
+
+SMALL = {"loop.total_steps": 400, "eval.every_iterations": 2, "log.checkpoint_every": 1, "log.video_every": 0}
+
+
+def rankrl(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    return subprocess.run(
+        [sys.executable, "-m", "rankrl", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+    )
+
+
+def snapshot(directory: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``directory`` (the lock file aside)."""
+    return {
+        str(p.relative_to(directory)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(directory.rglob("*"))
+        if p.is_file() and p.name != ".lock"
+    }
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> tuple[Path, Path]:
+    """(a finished tiny run, its config file for --config)."""
+    root = tmp_path_factory.mktemp("finished")
+    cfg = tiny_config(**SMALL)
+    config_file = root / "tiny.json"
+    cfg.save(config_file)
+    train(cfg, root / "run")
+    return root / "run", config_file
+
+
+@pytest.fixture
+def run_copy(finished, tmp_path) -> tuple[Path, Path]:
+    run, config_file = finished
+    shutil.copytree(run, tmp_path / "run")
+    return tmp_path / "run", config_file
+
+
+def test_train_never_overwrites_a_finished_run(run_copy, tmp_path):
+    run, config_file = run_copy
+    before = snapshot(run)
+    result = rankrl("train", "--config", str(config_file), "--out", "run", "--steps", "200", cwd=tmp_path)
+    assert result.returncode == 2
+    message = result.stderr.strip()
+    assert len(message.splitlines()) == 1 and "Traceback" not in result.stderr
+    assert "run: holds a finished run (reach-v3, pl K=3 M=2, seed 0, 400 steps: finished at 400 steps" in message
+    assert "--overwrite" in message and "another --out" in message
+    assert snapshot(run) == before
+
+
+def test_overwrite_moves_the_old_run_aside_intact(run_copy, tmp_path):
+    run, config_file = run_copy
+    before = snapshot(run)
+    result = rankrl("train", "--config", str(config_file), "--out", "run", "--steps", "200", "--overwrite", "--no-progress", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    (aside,) = tmp_path.glob("run.old-*")
+    assert snapshot(aside) == before
+    assert '"env_steps": 200' in (run / "summary.json").read_text()
+
+
+def test_resuming_a_finished_run_changes_nothing(run_copy, tmp_path):
+    run, _ = run_copy
+    before = snapshot(run)
+    result = rankrl("train", "--resume", "run", cwd=tmp_path)
+    assert result.returncode == 0
+    assert "already finished" in result.stdout and "nothing to do" in result.stdout
+    assert snapshot(run) == before
+
+
+@pytest.fixture
+def stopped(tmp_path) -> Path:
+    """An unfinished run with checkpoints after iterations 1, 2 and 3 (the two newest kept)."""
+    cfg = tiny_config(**SMALL)
+    trainer = Trainer(cfg, tmp_path / "run")
+    try:
+        for _ in range(3):
+            trainer.step_iteration()
+    finally:
+        trainer.close()
+    return tmp_path / "run"
+
+
+def test_resume_with_contradicting_settings_is_refused_naming_the_fields(stopped, tmp_path):
+    before = snapshot(stopped)
+    result = rankrl("train", "--resume", "run", "--steps", "800", "--k", "4", cwd=tmp_path)
+    assert result.returncode == 2
+    assert "contradict its config.json" in result.stderr
+    assert "loop.k: 3 -> 4" in result.stderr and "loop.total_steps: 400 -> 800" in result.stderr
+    assert snapshot(stopped) == before
+
+
+def test_resume_with_agreeing_options_continues(stopped, tmp_path):
+    result = rankrl("train", "--resume", "run", "--steps", "400", "--no-progress", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert '"status": "finished"' in (stopped / "summary.json").read_text()
+
+
+def test_a_fresh_train_on_a_stopped_run_points_at_resume(stopped, tmp_path):
+    before = snapshot(stopped)
+    cfg_file = tmp_path / "tiny.json"
+    tiny_config(**SMALL).save(cfg_file)
+    result = rankrl("train", "--config", str(cfg_file), "--out", "run", cwd=tmp_path)
+    assert result.returncode == 2
+    assert "holds an unfinished run" in result.stderr and "rankrl train --resume run" in result.stderr
+    assert snapshot(stopped) == before
+
+
+def test_resume_skips_a_checkpoint_cut_short_and_says_so(stopped, tmp_path):
+    newest, older = checkpoints(stopped)[:2]
+    state = newest / STATE_FILE
+    state.write_bytes(state.read_bytes()[:1000])  # power loss while writing
+    result = rankrl("train", "--resume", "run", "--no-progress", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert f"skipped incomplete checkpoint {newest.name}: state.pt has 1,000 of" in result.stdout + result.stderr
+    lines = (stopped / "metrics.jsonl").read_text().splitlines()
+    assert [int(line.split('"iteration": ')[1].split(",")[0]) for line in lines] == list(range(4))
+
+
+def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
+    cfg = tiny_config(**SMALL)
+    run = tmp_path / "run"
+    run.mkdir()
+    cfg.save(run / "config.json")
+    (run / "metrics.jsonl").write_text('{"iteration": 0}\n')
+    before = snapshot(run)
+    result = rankrl("train", "--resume", "run", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "no complete checkpoint to resume from" in result.stderr
+    assert snapshot(run) == before
+
+
+def test_a_second_process_on_one_run_directory_is_refused(stopped, tmp_path):
+    before = snapshot(stopped)
+    with RunLock(stopped):
+        result = rankrl("train", "--resume", "run", cwd=tmp_path)
+    assert result.returncode == 2
+    assert f"another rankrl process (pid {os.getpid()}) is training in it" in result.stderr
+    assert snapshot(stopped) == before
+
+
+def test_a_killed_process_leaves_no_lock_behind(tmp_path):
+    holder = subprocess.Popen(
+        [sys.executable, "-c", f"from rankrl.rundir import RunLock; import time; RunLock({str(tmp_path)!r}).acquire(); print('held', flush=True); time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True,
+    )
+    assert holder.stdout.readline().strip() == "held"
+    with pytest.raises(RunDirError, match="another rankrl process"):
+        RunLock(tmp_path).acquire()
+    holder.send_signal(signal.SIGKILL)
+    holder.wait()
+    RunLock(tmp_path).acquire().release()  # the kernel dropped the dead process's lock
+
+
+def test_prepare_fresh_allows_the_same_run_stopped_before_any_checkpoint(tmp_path):
+    cfg = tiny_config(**SMALL)
+    run = tmp_path / "run"
+    run.mkdir()
+    cfg.save(run / "config.json")
+    (run / "metrics.jsonl").write_text('{"iteration": 0}\n')
+    assert prepare_fresh(run, cfg) is None  # nothing resumable would be lost
+    other = tiny_config(**{**SMALL, "loop.k": 4})
+    with pytest.raises(RunDirError, match=r"other settings \(loop.k: 3 -> 4\)"):
+        prepare_fresh(run, other)
+    assert "not finished, no checkpoint yet" in describe_run(run)
+
+
+@pytest.mark.parametrize(
+    "args, files, message",
+    [
+        (["train", "--config", "missing.json"], {}, "--config: 'missing.json' (expected an existing config.json file"),
+        (["train", "--config", "bad.json"], {"bad.json": "{oops"}, "--config: 'bad.json' (expected a JSON file (Expecting property name"),
+        (["sweep", "missing.yaml", "--dry-run"], {}, "sweep file: 'missing.yaml' (expected an existing YAML file)"),
+        (["sweep", "bad.yaml", "--dry-run"], {"bad.yaml": "grid: [1, 2\n"}, "sweep file: 'bad.yaml' (expected valid YAML (expected ',' or ']'"),
+        (["train", "--preset", "quickstart", "--teacher.prompts-file", "missing.yaml", "--out", "r"], {}, "teacher.prompts_file: 'missing.yaml' (expected an existing YAML or JSON file)"),
+        (["train", "--preset", "quickstart", "--teacher.prompts-file", "p.yaml", "--out", "r"], {"p.yaml": "goal_prompt: [x\n"}, "teacher.prompts_file: 'p.yaml' (expected valid YAML"),
+        (["train", "--preset", "quickstart", "--teacher.prices-file", "prices.json", "--out", "r"], {"prices.json": "{x"}, "teacher.prices_file: 'prices.json' (expected valid JSON"),
+        (["report", "--from-csv", "few.csv", "--out", "rep"], {"few.csv": "task,method\nx,y\n"}, "missing ['k', 'm', 'seed', 'final_success']"),
+        (["train", "--preset", "quickstart", "--out", "a-file/run"], {"a-file": ""}, "a-file/run: cannot be written (Not a directory)"),
+    ],
+)
+def test_every_file_a_user_names_gets_a_one_line_error(tmp_path, args, files, message):
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    before = snapshot(tmp_path)
+    result = rankrl(*args, cwd=tmp_path, timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert message in result.stderr
+    assert snapshot(tmp_path) == before

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, Literal, Optional
 
 METHODS = ("pl", "bt-kwise", "bt-pairwise", "rl-vlm-f", "oracle")
-TEACHER_KINDS = ("sim", "openai")
+TEACHER_KINDS = ("sim", "openai", "human")
 SAMPLINGS = ("uniform", "state-diverse", "disagreement", "entropy")
 ROBOT_VISIBILITY = ("transparent", "ghost", "visible")
 INIT_STATES = ("random", "mt1", "fixed")
@@ -109,10 +109,11 @@ class RewardConfig:
 
 @dataclass
 class TeacherConfig:
-    """Who ranks the frames: the simulated teacher or a VLM over an OpenAI-compatible API."""
+    """Who ranks the frames: the simulated teacher, a VLM over an OpenAI-compatible API, or a person."""
 
     kind: str = "sim"
-    """``sim`` (ground-truth progress, no network) or ``openai`` (any OpenAI-compatible endpoint)."""
+    """``sim`` (ground-truth progress, no network), ``openai`` (any OpenAI-compatible endpoint) or
+    ``human`` (a person at a local web page)."""
     # --- simulated teacher noise models (composable) ---
     beta: Optional[float] = None
     """Stochastic teacher: sample rankings from Plackett-Luce with inverse temperature beta over progress. None: rational."""
@@ -151,6 +152,14 @@ class TeacherConfig:
     """Persistent response cache: a resumed or repeated run never pays twice for one query."""
     cache_dir: Optional[str] = None
     """Where the cache lives; default: inside the run directory."""
+    # --- human teacher ---
+    host: str = "127.0.0.1"
+    """Address the labelling page binds to: loopback by default; ``0.0.0.0`` exposes it to the network."""
+    port: int = 0
+    """Port of the labelling page; 0 picks a free one (the URL is printed when the server starts)."""
+    label_timeout_s: Optional[float] = 1800.0
+    """Seconds the loop waits for the person's labels per feedback iteration; the queries still open
+    then abstain (reason ``timeout``) and training goes on.  None waits as long as it takes."""
 
 
 @dataclass
@@ -407,6 +416,13 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         _at_least("teacher.max_requests", t.max_requests, 0)
     if t.max_cost is not None:
         _at_least("teacher.max_cost", t.max_cost, 0, integer=False)
+    if not isinstance(t.host, str) or not t.host.strip() or any(c.isspace() or c in "/?#@" for c in t.host):
+        raise ConfigError("teacher.host", t.host, "an IP address or host name to bind, e.g. 127.0.0.1")
+    if isinstance(t.port, bool) or not isinstance(t.port, int) or not 0 <= t.port <= 65535:
+        raise ConfigError("teacher.port", t.port, "an integer in [0, 65535] (0 picks a free port)")
+    timeout = t.label_timeout_s
+    if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or timeout <= 0):
+        raise ConfigError("teacher.label_timeout_s", timeout, "None (no limit) or a number of seconds > 0")
 
     r = cfg.reward
     _choice("reward.input", r.input, REWARD_INPUTS)

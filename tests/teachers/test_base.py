@@ -37,7 +37,7 @@ def test_make_teacher_picks_the_kind_and_the_cache_dir(tmp_path, monkeypatch):
     cfg.cache = False
     assert not make_teacher(cfg, "drawer-open", 0, tmp_path).cache.enabled
     with pytest.raises(ConfigError, match="teacher.kind"):
-        make_teacher(TeacherConfig(kind="human"), "drawer-open", 0, None)
+        make_teacher(TeacherConfig(kind="person"), "drawer-open", 0, None)
 
 
 def test_counters_survive_a_json_round_trip():

@@ -4,9 +4,9 @@ A :class:`Query` holds K frames (JPEG bytes at the teacher's resolution) and,
 when known, their ground-truth progress.  A teacher answers each query with
 one :class:`TeacherResult`: a complete ranking (positions into
 ``query.jpegs``, best first), a tie (pairs only), an abstention or a discard.
-The same result type, counters and label audit serve the simulated teacher
-and the VLM teacher, so the training loop never needs to know which one it
-talks to.
+The same result type, counters and label audit serve the simulated teacher,
+the VLM teacher and the human teacher, so the training loop never needs to
+know which one it talks to.
 """
 
 from __future__ import annotations
@@ -15,15 +15,16 @@ import threading
 from abc import ABC, abstractmethod
 from collections import Counter
 from dataclasses import asdict, dataclass, field
-from typing import Any, Iterable, Optional
+from typing import Any, Callable, Iterable, Optional
 
 from rankrl.teachers.audit import audit_ranking
 
 QUERY_KINDS = ("rank", "pair", "rlvlmf")
 
 # Reasons a result carries.  Abstentions are the teacher declining by design;
-# discards are failures (the paper's Algorithm 2 drops such queries).
-ABSTAIN_REASONS = ("budget", "skip", "equal", "no_preference")
+# discards are failures (the paper's Algorithm 2 drops such queries).  "timeout" is both:
+# a person who gave no answer in time abstains, a VLM request that timed out is discarded.
+ABSTAIN_REASONS = ("budget", "skip", "equal", "no_preference", "timeout")
 DISCARD_REASONS = (
     "invalid_permutation",
     "unparseable",
@@ -211,6 +212,10 @@ def summarize(results: Iterable[TeacherResult]) -> dict[str, Any]:
     return tally.as_dict()
 
 
+StatusCallback = Callable[[Optional[str]], None]
+"""Receives a teacher's one-line status (``None``: nothing to report any more)."""
+
+
 class Teacher(ABC):
     """Ranks the frames of queries.  Subclasses implement :meth:`_answer`."""
 
@@ -218,6 +223,23 @@ class Teacher(ABC):
 
     def __init__(self) -> None:
         self._tally = ResultTally()
+        self._status_callback: Optional[StatusCallback] = None
+
+    def on_status(self, callback: Optional[StatusCallback]) -> None:
+        """Send the teacher's status lines to ``callback`` (the progress bar); None stops sending.
+
+        Teachers that keep the loop waiting (the human teacher: "waiting for labels at URL")
+        report through it; the others never call it.
+
+        Args:
+            callback: called with a one-line message, or None when there is nothing to report.
+        """
+        self._status_callback = callback
+
+    def _report_status(self, message: Optional[str]) -> None:
+        callback = self._status_callback
+        if callback is not None:
+            callback(message)
 
     def answer(self, queries: list[Query]) -> list[TeacherResult]:
         """One result per query, in the order of ``queries``; audited where progress is known."""

@@ -1,5 +1,6 @@
-"""Teachers rank frames: a simulated ranker over ground-truth progress, or a VLM over any
-OpenAI-compatible API.  Both return :class:`TeacherResult` and keep the same counters."""
+"""Teachers rank frames: a simulated ranker over ground-truth progress, a VLM over any
+OpenAI-compatible API, or a person at a local web page.  All return :class:`TeacherResult`
+and keep the same counters."""
 
 from __future__ import annotations
 
@@ -8,27 +9,47 @@ from typing import Optional
 
 from rankrl.config import TEACHER_KINDS, ConfigError, TeacherConfig
 from rankrl.teachers.base import Query, Teacher, TeacherResult, summarize
+from rankrl.teachers.human import HumanTeacher
 from rankrl.teachers.simulated import SimulatedTeacher
 from rankrl.teachers.vlm import VLMTeacher
 
 
+def cache_dir_for(config: TeacherConfig, run_dir: Optional[Path]) -> Optional[Path]:
+    """Where the response cache lives: ``config.cache_dir``, else ``run_dir/teacher_cache``;
+    None without either, or when ``config.cache`` is off."""
+    if not config.cache:
+        return None
+    if config.cache_dir is not None:
+        return Path(config.cache_dir)
+    return Path(run_dir) / "teacher_cache" if run_dir is not None else None
+
+
 def make_teacher(config: TeacherConfig, task: str, seed: int, run_dir: Optional[Path] = None) -> Teacher:
-    """The teacher ``config.kind`` names.  The VLM's cache lives in ``config.cache_dir``,
-    else ``run_dir/teacher_cache`` (no cache without either, or when ``config.cache`` is off)."""
+    """The teacher ``config.kind`` names.
+
+    Args:
+        config: the teacher configuration.
+        task: the run's task.
+        seed: the run's seed.
+        run_dir: the run directory (the VLM and human teachers keep their response cache there).
+
+    Returns:
+        A :class:`SimulatedTeacher`, :class:`VLMTeacher` or :class:`HumanTeacher`.
+
+    Raises:
+        ConfigError: ``config.kind`` is not a teacher kind (or the teacher cannot start).
+    """
     if config.kind == "sim":
         return SimulatedTeacher(config, seed)
     if config.kind == "openai":
-        cache_dir: Optional[Path] = None
-        if config.cache:
-            if config.cache_dir is not None:
-                cache_dir = Path(config.cache_dir)
-            elif run_dir is not None:
-                cache_dir = Path(run_dir) / "teacher_cache"
-        return VLMTeacher(config, task, seed, cache_dir=cache_dir)
+        return VLMTeacher(config, task, seed, cache_dir=cache_dir_for(config, run_dir))
+    if config.kind == "human":
+        return HumanTeacher(config, task, seed, cache_dir=cache_dir_for(config, run_dir))
     raise ConfigError("teacher.kind", config.kind, f"one of {list(TEACHER_KINDS)}")
 
 
 __all__ = [
+    "HumanTeacher",
     "Query",
     "SimulatedTeacher",
     "Teacher",

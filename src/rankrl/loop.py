@@ -472,6 +472,8 @@ class Trainer:
         show = self.cfg.log.progress_bar if progress_bar is None else progress_bar
         try:
             with TrainProgress(self.n_iterations, self.cfg.loop.total_steps, enabled=show) as bar:
+                if self.teacher is not None:
+                    self.teacher.on_status(bar.status)  # e.g. the human teacher: "waiting for labels at URL"
                 bar.update(self.iteration, self.env_step, self.last_eval, self._teacher_brief())
                 while self.iteration < self.n_iterations:
                     line = self.step_iteration()

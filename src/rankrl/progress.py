@@ -1,11 +1,24 @@
-"""A live progress bar for training: step, iteration, latest success rate, teacher calls and cost."""
+"""A live progress bar for training: step, iteration, latest success rate, teacher calls and cost,
+and, while a teacher keeps the loop waiting, a status line under the bar (where to give the labels)."""
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any, Iterable, Optional
 
-from rich.console import Console
+from rich.console import Console, RenderableType
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.text import Text
+
+
+class _ProgressWithStatus(Progress):
+    """A rich Progress that shows one status line under its bars (none while ``status`` is None)."""
+
+    status: Optional[str] = None
+
+    def get_renderables(self) -> Iterable[RenderableType]:
+        yield from super().get_renderables()
+        if self.status:
+            yield Text(self.status, style="bold yellow")
 
 
 class TrainProgress:
@@ -16,12 +29,13 @@ class TrainProgress:
         self.iterations = iterations
         self.total_steps = total_steps
         self.console = console or Console(stderr=True)
-        self._progress: Optional[Progress] = None
+        self._progress: Optional[_ProgressWithStatus] = None
         self._task = None
+        self._status: Optional[str] = None
 
     def __enter__(self) -> "TrainProgress":
         if self.enabled:
-            self._progress = Progress(
+            self._progress = _ProgressWithStatus(
                 TextColumn("[bold]train[/]"),
                 BarColumn(),
                 MofNCompleteColumn(),
@@ -47,6 +61,24 @@ class TrainProgress:
 
     def note(self, message: str) -> None:
         self.console.print(f"[yellow]{message}[/]")
+
+    def status(self, message: Optional[str]) -> None:
+        """Show ``message`` under the bar until the next call (None clears it).
+
+        Teachers call this from their threads while the loop waits on them (see
+        :meth:`rankrl.teachers.base.Teacher.on_status`).  Without a live bar the first
+        message of each wait is printed once, so that the wait is never silent.
+
+        Args:
+            message: one line, e.g. "waiting for labels at http://127.0.0.1:8123/?token=...", or None.
+        """
+        starts = self._status is None and message is not None
+        self._status = message
+        if self._progress is not None:
+            self._progress.status = message
+            self._progress.refresh()
+        elif starts:
+            self.console.print(Text(message, style="yellow"), soft_wrap=True)
 
     def __exit__(self, *exc: Any) -> None:
         if self._progress is not None:

@@ -1,0 +1,39 @@
+"""The progress bar's status line: shown under the bar while a teacher waits, printed once without a bar."""
+
+import io
+
+from rich.console import Console
+
+from rankrl.progress import TrainProgress
+
+URL = "http://127.0.0.1:8123/?token=abc"
+
+
+def console() -> Console:
+    return Console(file=io.StringIO(), force_terminal=True, width=160, color_system=None)
+
+
+def test_the_status_shows_under_the_live_bar_until_cleared():
+    out = console()
+    with TrainProgress(10, 5000, enabled=True, console=out) as bar:
+        bar.update(3, 1500, None, {"requests": 4, "cost": 0.0})
+        bar.status(f"waiting for labels at {URL}: 2 queries open")
+        shown = out.file.getvalue()
+        bar.status(None)
+        out.file.truncate(0)
+        bar.update(4, 2000, None, {"requests": 6, "cost": 0.0})
+        bar._progress.refresh()
+        cleared = out.file.getvalue()
+    assert f"waiting for labels at {URL}: 2 queries open" in shown and "step 1,500/5,000" in shown
+    assert "waiting for labels" not in cleared and "step 2,000/5,000" in cleared
+
+
+def test_without_a_bar_each_wait_is_printed_once():
+    out = console()
+    with TrainProgress(10, 5000, enabled=False, console=out) as bar:
+        for left in (3, 2, 1):
+            bar.status(f"waiting for labels at {URL}: {left} queries open")
+        bar.status(None)
+        bar.status(f"waiting for labels at {URL}: 4 queries open")
+    lines = out.file.getvalue().splitlines()
+    assert lines == [f"waiting for labels at {URL}: 3 queries open", f"waiting for labels at {URL}: 4 queries open"]

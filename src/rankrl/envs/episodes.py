@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -21,6 +22,37 @@ class FramePool:
 
     def __len__(self) -> int:
         return int(self.progress.shape[0])
+
+    def save(self, path: str | Path, task: str) -> None:
+        """Write the pool and its task to one compressed ``.npz`` file (the exact pixels, so the
+        same JPEG bytes come out when the frames are encoded again)."""
+        np.savez_compressed(
+            Path(path),
+            frames=self.frames,
+            progress=self.progress,
+            episode=self.episode,
+            step=self.step,
+            policy=np.asarray(self.policy, dtype=str),
+            task=np.asarray(task),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> tuple["FramePool", str]:
+        """The pool and task that :meth:`save` wrote.
+
+        Raises:
+            OSError: the file cannot be read.
+            KeyError: the file is not a saved pool.
+        """
+        with np.load(Path(path), allow_pickle=False) as data:
+            pool = cls(
+                frames=data["frames"],
+                progress=data["progress"],
+                episode=data["episode"],
+                step=data["step"],
+                policy=[str(p) for p in data["policy"]],
+            )
+            return pool, str(data["task"])
 
 
 def collect_frames(

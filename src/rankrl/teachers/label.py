@@ -1,15 +1,18 @@
-"""``rankrl label``: try a teacher (a VLM and its prompt, or the simulated one) on rendered frames.
+"""``rankrl label``: try a teacher (a VLM and its prompt, the simulated one, or yourself) on rendered frames.
 
-It renders frames from scripted and random episodes of a task, asks N queries
-of K frames, and writes::
+It renders frames from scripted and random episodes of a task (or reuses those of
+an earlier run, ``--frames-from DIR``), asks N queries of K frames, and writes::
 
     DIR/labels.jsonl       one JSON object per query (frames, answer or null + reason,
                            true order, Kendall tau, tokens, latency, ...)
     DIR/sheets/<id>.png    a contact sheet per query: the frames with the teacher's and the true order
     DIR/summary.json       the teacher's counters
-    DIR/teacher_cache/     the VLM response cache (a rerun pays nothing)
+    DIR/frames.npz         the frames and their progress, for ``--frames-from``
+    DIR/teacher_cache/     the VLM's or the person's response cache (a rerun asks nothing again)
 
-and prints a summary table.
+and prints a summary table.  With ``--frames-from`` the queries of the earlier
+run's ``labels.jsonl`` are asked again (same kind and K), so a person and a VLM
+can be compared on the same frames.
 """
 
 from __future__ import annotations
@@ -110,10 +113,14 @@ def teacher_config_from_args(args: argparse.Namespace) -> TeacherConfig:
         "mistake_prob": args.mistake_prob,
         "skip_threshold": args.skip_threshold,
         "equal_threshold": args.equal_threshold,
+        "host": args.host,
+        "port": args.port,
     }
     for name, value in fields.items():
         if value is not None:
             setattr(cfg, name, value)
+    if args.label_timeout is not None:
+        cfg.label_timeout_s = None if args.label_timeout == 0 else args.label_timeout
     cfg.structured_output = not args.no_structured
     cfg.cache = not args.no_cache
     return cfg
@@ -123,12 +130,22 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``label`` subcommand."""
     p = subparsers.add_parser(
         "label",
-        help="ask a teacher (VLM or simulated) to rank rendered frames and audit its answers",
+        help="ask a teacher (VLM, simulated, or you at a web page) to rank rendered frames and audit its answers",
         description="Render frames of a task, ask N queries of K frames, write labels.jsonl, contact sheets "
-        "and a summary. Try a VLM and a prompt with this before a training run.",
+        "and a summary. Try a VLM and a prompt with this before a training run, or rank the frames yourself "
+        "(--teacher human) and compare with a VLM on the same frames (--frames-from).",
     )
     p.add_argument("--task", required=True, help="Meta-World task (short or -v3 name) or cartpole")
-    p.add_argument("--teacher", choices=TEACHER_KINDS, default="sim")
+    p.add_argument(
+        "--teacher", choices=TEACHER_KINDS, default="sim", help="sim, openai (a VLM), or human (you, at a local web page)"
+    )
+    p.add_argument(
+        "--frames-from",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="reuse the frames (and queries) of an earlier rankrl label run instead of rendering",
+    )
     p.add_argument("--base-url", help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1")
     p.add_argument("--model", help="model name (default: the TeacherConfig default)")
     p.add_argument("--k", type=int, default=4, help="frames per query (pair and rlvlmf use 2)")
@@ -164,6 +181,14 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--mistake-prob", type=float, default=None, help="sim: mistake probability")
     p.add_argument("--skip-threshold", type=float, default=None, help="sim: skip threshold")
     p.add_argument("--equal-threshold", type=float, default=None, help="sim: equal threshold")
+    p.add_argument("--host", default=None, help="human: address the labelling page binds to (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="human: port of the labelling page (default 0: a free one)")
+    p.add_argument(
+        "--label-timeout",
+        type=float,
+        default=None,
+        help="human: seconds to wait for your labels (default 1800; 0: no limit); open queries then abstain",
+    )
     p.set_defaults(func=func)
     return p
 
@@ -180,7 +205,68 @@ def _validate(args: argparse.Namespace) -> int:
     ):
         if value < low:
             raise ConfigError(name, value, f"an integer >= {low}")
+    if args.label_timeout is not None and args.label_timeout < 0:
+        raise ConfigError("--label-timeout", args.label_timeout, "seconds >= 0 (0: no limit)")
     return k
+
+
+FRAMES_FILE = "frames.npz"
+
+
+def load_frames(frames_from: Path, task: str) -> FramePool:
+    """The frames an earlier ``rankrl label`` run saved in ``frames_from``.
+
+    Args:
+        frames_from: the earlier run's output directory.
+        task: the task of this run (it must be the frames' task).
+
+    Returns:
+        The earlier run's frame pool.
+
+    Raises:
+        ConfigError: the directory holds no saved frames, or they show another task.
+    """
+    path = Path(frames_from) / FRAMES_FILE
+    try:
+        pool, saved_task = FramePool.load(path)
+    except (OSError, KeyError, ValueError):
+        raise ConfigError(
+            "--frames-from", str(frames_from), f"a directory written by rankrl label (it holds {FRAMES_FILE})"
+        ) from None
+    if saved_task != task:
+        raise ConfigError("--task", task, f"{saved_task!r}, the task of the frames in {frames_from}")
+    return pool
+
+
+def earlier_queries(frames_from: Path, kind: str, k: int, n: int, pool_size: int) -> list[tuple[str, list[int]]]:
+    """The first ``n`` queries (id, frame ids) of the earlier run's ``labels.jsonl``; none when it
+    asked another kind or K (or has no such file).
+
+    Raises:
+        ConfigError: a query names a frame the saved pool does not hold.
+    """
+    path = Path(frames_from) / "labels.jsonl"
+    if not path.is_file():
+        return []
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    if not rows or any(r.get("kind") != kind or len(r.get("frame_ids", [])) != k for r in rows):
+        return []
+    picked = [(str(r["query_id"]), [int(j) for j in r["frame_ids"]]) for r in rows[:n]]
+    if any(not 0 <= j < pool_size for _, ids in picked for j in ids):
+        raise ConfigError("--frames-from", str(frames_from), f"labels.jsonl whose frame ids match its {FRAMES_FILE}")
+    return picked
+
+
+def query_groups(
+    args: argparse.Namespace, pool: FramePool, k: int, rng: np.random.Generator
+) -> tuple[list[tuple[str, list[int]]], int]:
+    """(query id, frame ids) per query, and how many of them repeat the ``--frames-from`` run's queries."""
+    reused = earlier_queries(args.frames_from, args.kind, k, args.n, len(pool)) if args.frames_from else []
+    fresh = sample_groups(pool, args.n - len(reused), k, rng, args.sampling) if args.n > len(reused) else []
+    taken = {query_id for query_id, _ in reused}
+    new_ids = (f"label-{i:04d}" for i in range(10 * args.n) if f"label-{i:04d}" not in taken)
+    groups = reused + [(next(new_ids), [int(j) for j in g]) for g in fresh]
+    return groups, len(reused)
 
 
 def func(args: argparse.Namespace) -> int:
@@ -201,25 +287,32 @@ def func(args: argparse.Namespace) -> int:
     tcfg = teacher_config_from_args(args)
     validate(TrainConfig(preset="custom", env=env_config, teacher=tcfg))
     out: Path = args.out
+    t0 = time.perf_counter()
+    pool = load_frames(args.frames_from, task) if args.frames_from is not None else None
     (out / "sheets").mkdir(parents=True, exist_ok=True)
 
     teacher = make_teacher(tcfg, task, args.seed, out)  # first: a missing key fails before any rendering
     try:
-        t0 = time.perf_counter()
-        pool = collect_frames(task, args.seed, env_config, args.episodes, args.stride, args.max_steps)
+        if pool is None:
+            pool = collect_frames(task, args.seed, env_config, args.episodes, args.stride, args.max_steps)
         render_s = time.perf_counter() - t0
+        pool.save(out / FRAMES_FILE, task)
         rng = np.random.default_rng(args.seed)
-        groups = sample_groups(pool, args.n, k, rng, args.sampling)
+        groups, reused = query_groups(args, pool, k, rng)
+        if args.frames_from is not None:
+            console.print(
+                f"{len(pool)} frames from {args.frames_from}; {reused} of {len(groups)} queries repeat its labels.jsonl"
+            )
         queries = [
             Query(
-                query_id=f"label-{i:04d}",
+                query_id=query_id,
                 kind=args.kind,
                 jpegs=[encode_jpeg(pool.frames[j], quality=tcfg.jpeg_quality) for j in g],
-                uids=[int(j) for j in g],
+                uids=g,
                 progress=[float(pool.progress[j]) for j in g],
                 task=task,
             )
-            for i, g in enumerate(groups)
+            for query_id, g in groups
         ]
         t1 = time.perf_counter()
         results = teacher.answer(queries)
@@ -229,7 +322,8 @@ def func(args: argparse.Namespace) -> int:
         teacher.close()
 
     with open(out / "labels.jsonl", "w") as f:
-        for q, r, g in zip(queries, results, groups):
+        for q, r in zip(queries, results):
+            g = q.uids
             audit = r.audit or {}
             row = {
                 "query_id": q.query_id,
@@ -273,7 +367,7 @@ def func(args: argparse.Namespace) -> int:
                 r.ranking if r.answered else None,
                 true_ranking(q.progress),
                 title,
-                tile=min(200, args.image_size),
+                tile=min(200, pool.frames.shape[2]),
             )
             sheet.save(out / "sheets" / f"{q.query_id}.png")
 
@@ -285,6 +379,7 @@ def func(args: argparse.Namespace) -> int:
         "kind": args.kind,
         "k": k,
         "n": args.n,
+        "frames_from": str(args.frames_from) if args.frames_from is not None else None,
         "frames_rendered": len(pool),
         "render_seconds": render_s,
         "answer_seconds": answer_s,

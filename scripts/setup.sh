@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Install what rankrl needs on a fresh Debian/Ubuntu machine with Python >= 3.11.
 #   bash scripts/setup.sh         the package and its runtime dependencies
-#   bash scripts/setup.sh --dev   also the test and benchmark dependencies (pytest, Ray, SB3, choix)
+#   bash scripts/setup.sh --dev   also the test and benchmark dependencies (pytest, Ray, SB3, choix, Selenium)
+#                                 and Debian's headless browser for the labelling page's tests
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -14,6 +15,10 @@ if command -v apt-get >/dev/null 2>&1; then
   export DEBIAN_FRONTEND=noninteractive
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null
+  if [ -n "$extras" ]; then
+    # The human teacher's page is tested in a real browser: Chromium and its driver, offline (no downloads).
+    $SUDO apt-get install -y -qq --no-install-recommends chromium chromium-driver >/dev/null
+  fi
 fi
 
 PY=${PYTHON:-python3}

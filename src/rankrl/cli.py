@@ -15,6 +15,7 @@ from rankrl.config import METHODS, PRESETS, TEACHER_KINDS, ConfigError, TrainCon
 TRAIN_EPILOG = """\
 Every configuration field can be set with a dotted flag after the shortcuts, for example
   rankrl train --preset quickstart --loop.sampling state-diverse --reward.ensemble-size 5 --teacher.beta 10
+  rankrl train --preset quickstart --teacher human --teacher.label-timeout-s 600
 List them all with: rankrl train --preset paper --help-fields
 """
 
@@ -34,7 +35,11 @@ def _train_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--method", choices=METHODS)
     p.add_argument("--k", type=int, help="frames per ranking query (PL, BT-Kwise)")
     p.add_argument("--m", type=int, help="queries per feedback iteration")
-    p.add_argument("--teacher", choices=TEACHER_KINDS, help="sim (ground-truth progress) or openai (any compatible API)")
+    p.add_argument(
+        "--teacher",
+        choices=TEACHER_KINDS,
+        help="sim (ground-truth progress), openai (any compatible API) or human (you, at a local web page)",
+    )
     p.add_argument("--seed", type=int)
     p.add_argument("--out", type=Path, help="run directory")
     p.add_argument("--steps", type=int, help="total environment steps")

@@ -141,4 +141,4 @@ def test_skip_undo_and_the_labels_so_far(browser, human_teacher):
     first, second = waiting.join()
     assert first.ranking == expected_ranking(first, [2, 3, 1]) and not first.abstained
     assert second.abstained and second.reason == "skip"
-    wait(browser, lambda: "Stored: 1 labels, 1 skipped" in browser.find_element(By.ID, "totals").text)
+    wait(browser, lambda: "Stored: 1 label, 1 skipped" in browser.find_element(By.ID, "totals").text)

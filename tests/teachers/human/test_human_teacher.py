@@ -142,3 +142,12 @@ def test_the_kind_is_a_valid_choice_and_a_wrong_one_lists_it():
     cfg.teacher.kind, cfg.teacher.label_timeout_s = "human", None
     assert validate(cfg).teacher.kind == "human"
     assert json.loads(json.dumps(cfg.to_dict()))["teacher"]["port"] == 0
+
+
+def test_rankrl_train_takes_the_human_teachers_settings():
+    from rankrl.cli import build_train_config, make_parser
+
+    argv = ["train", "--preset", "quickstart", "--teacher", "human", "--teacher.port", "8123", "--teacher.label-timeout-s", "600"]
+    args, extra = make_parser().parse_known_args(argv)
+    cfg = build_train_config(args, extra)
+    assert (cfg.teacher.kind, cfg.teacher.host, cfg.teacher.port, cfg.teacher.label_timeout_s) == ("human", "127.0.0.1", 8123, 600.0)

@@ -136,9 +136,10 @@ function renderStatus() {
 function renderLabels() {
   const totals = snapshot.totals;
   const parts = [];
-  for (const [name, label] of [["label", "labels"], ["tie", "ties"], ["no preference", "no preference"],
-    ["skipped", "skipped"], ["timed out", "timed out"]]) {
-    if (totals[name]) parts.push(`${totals[name]} ${label}`);
+  for (const [name, one, many] of [["label", "label", "labels"], ["tie", "tie", "ties"],
+    ["no preference", "no preference", "no preference"], ["skipped", "skipped", "skipped"],
+    ["timed out", "timed out", "timed out"]]) {
+    if (totals[name]) parts.push(`${totals[name]} ${totals[name] === 1 ? one : many}`);
   }
   $("totals").textContent = (parts.length ? "Stored: " + parts.join(", ") : "Nothing stored yet")
     + (snapshot.pending.length ? ` · ${snapshot.pending.length} waiting to be sent` : "");

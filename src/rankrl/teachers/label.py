@@ -239,8 +239,18 @@ def load_frames(frames_from: Path, task: str) -> FramePool:
 
 
 def earlier_queries(frames_from: Path, kind: str, k: int, n: int, pool_size: int) -> list[tuple[str, list[int]]]:
-    """The first ``n`` queries (id, frame ids) of the earlier run's ``labels.jsonl``; none when it
-    asked another kind or K (or has no such file).
+    """The first queries of an earlier run's ``labels.jsonl``, to ask them again.
+
+    Args:
+        frames_from: the earlier run's output directory.
+        kind: this run's query kind; the earlier queries are reused only if they all have it.
+        k: this run's frames per query; likewise.
+        n: at most this many queries are returned.
+        pool_size: the number of saved frames (every frame id must be below it).
+
+    Returns:
+        (query id, frame ids) per query, in the earlier order; empty when the earlier run
+        asked another kind or K, or wrote no ``labels.jsonl``.
 
     Raises:
         ConfigError: a query names a frame the saved pool does not hold.
@@ -260,7 +270,17 @@ def earlier_queries(frames_from: Path, kind: str, k: int, n: int, pool_size: int
 def query_groups(
     args: argparse.Namespace, pool: FramePool, k: int, rng: np.random.Generator
 ) -> tuple[list[tuple[str, list[int]]], int]:
-    """(query id, frame ids) per query, and how many of them repeat the ``--frames-from`` run's queries."""
+    """The queries to ask: the ``--frames-from`` run's (see :func:`earlier_queries`), then new ones.
+
+    Args:
+        args: the parsed ``rankrl label`` arguments (``frames_from``, ``kind``, ``n``, ``sampling``).
+        pool: the frames.
+        k: frames per query.
+        rng: draws the new queries.
+
+    Returns:
+        (query id, frame ids) per query, and how many of them repeat the earlier run's queries.
+    """
     reused = earlier_queries(args.frames_from, args.kind, k, args.n, len(pool)) if args.frames_from else []
     fresh = sample_groups(pool, args.n - len(reused), k, rng, args.sampling) if args.n > len(reused) else []
     taken = {query_id for query_id, _ in reused}

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import io
 import json
+import shutil
 import sys
-import tempfile
 import threading
 import time
 import urllib.request
@@ -29,18 +29,8 @@ from rankrl.envs.episodes import collect_frames
 from rankrl.teachers import HumanTeacher, Query
 from rankrl.teachers.label import sample_groups
 
-CHROMIUM_FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--hide-scrollbars",
-    "--window-size=1180,1010",
-)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "teachers" / "human"))
+from human_helpers import start_chromium  # noqa: E402 - the tests' browser setup
 
 
 def post(url: str, token: str, path: str, body: dict) -> None:
@@ -51,8 +41,6 @@ def post(url: str, token: str, path: str, body: dict) -> None:
 
 
 def main(out: Path) -> None:
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
     from selenium.webdriver.common.action_chains import ActionChains
 
     task = "door-close-v3"
@@ -76,12 +64,7 @@ def main(out: Path) -> None:
         current = threading.Thread(target=teacher.answer, args=(queries[2:],), daemon=True)
         current.start()
 
-        options = webdriver.ChromeOptions()
-        options.binary_location = "/usr/bin/chromium"
-        for flag in CHROMIUM_FLAGS:
-            options.add_argument(flag)
-        options.add_argument(f"--user-data-dir={tempfile.mkdtemp(prefix='rankrl-shot-')}")
-        driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=options)
+        driver, profile = start_chromium("1180,1010", "--hide-scrollbars")
         try:
             driver.get(teacher.url)
             time.sleep(2.0)
@@ -93,6 +76,7 @@ def main(out: Path) -> None:
             png = driver.get_screenshot_as_png()
         finally:
             driver.quit()
+            shutil.rmtree(profile, ignore_errors=True)
     finally:
         teacher.close()
     shot = Image.open(io.BytesIO(png)).convert("RGB")

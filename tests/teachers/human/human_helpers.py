@@ -1,9 +1,12 @@
-"""Helpers for the human teacher's tests: small frames, a plain HTTP client, answering in a thread."""
+"""Helpers for the human teacher's tests (and its screenshot script): small frames, a plain HTTP
+client, answering in a thread, and Debian's headless Chromium."""
 
 from __future__ import annotations
 
 import io
 import json
+import shutil
+import tempfile
 import threading
 import urllib.error
 import urllib.request
@@ -14,6 +17,20 @@ import numpy as np
 from PIL import Image
 
 from rankrl.teachers import Query, Teacher, TeacherResult
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMEDRIVER = "/usr/bin/chromedriver"
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    # without these Chromium keeps trying to reach Google's servers, which a closed network refuses
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
 
 COLOURS = [(200, 40, 40), (40, 160, 60), (40, 70, 200), (220, 180, 30), (150, 60, 170), (30, 170, 170)]
 
@@ -98,3 +115,26 @@ class PageClient:
                 return state
             time.sleep(0.02)
         raise AssertionError(f"no batch of {n} queries was opened")
+
+
+def start_chromium(window: str = "1280,1000", *flags: str) -> tuple[Any, str]:
+    """Debian's headless Chromium driven by Selenium through Debian's chromedriver (no downloads).
+
+    Returns:
+        The Selenium driver and its fresh profile directory (remove it after ``driver.quit()``).
+
+    Raises:
+        FileNotFoundError: chromium or chromedriver is not installed.
+    """
+    missing = [path for path in (CHROMIUM, CHROMEDRIVER) if shutil.which(path) is None]
+    if missing:
+        raise FileNotFoundError(f"{missing} not installed: run `bash scripts/setup.sh --dev` (apt: chromium chromium-driver)")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    profile = tempfile.mkdtemp(prefix="rankrl-chromium-")
+    for flag in (*CHROMIUM_FLAGS, f"--window-size={window}", f"--user-data-dir={profile}", *flags):
+        options.add_argument(flag)
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=options), profile

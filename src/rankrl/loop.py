@@ -489,6 +489,8 @@ class Trainer:
             with TrainProgress(self.n_iterations, self.cfg.loop.total_steps, enabled=show) as bar:
                 for note in self.resume_notes:
                     bar.note(note)
+                if self.teacher is not None:
+                    self.teacher.on_status(bar.status)  # e.g. the human teacher: "waiting for labels at URL"
                 bar.update(self.iteration, self.env_step, self.last_eval, self._teacher_brief())
                 while self.iteration < self.n_iterations:
                     line = self.step_iteration()

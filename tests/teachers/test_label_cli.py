@@ -6,7 +6,7 @@ import numpy as np
 from PIL import Image
 
 from rankrl.cli import main
-from rankrl.teachers.audit import true_ranking
+from rankrl.teachers.audit import PROGRESS_TOL, true_ranking
 from rankrl.envs.episodes import FramePool
 from rankrl.teachers.label import sample_groups
 
@@ -29,8 +29,11 @@ def test_label_with_the_simulated_teacher(tmp_path, capsys):
         assert len(row["frame_ids"]) == 3 and len(set(row["frame_ids"])) == 3
         progress = [f["progress"] for f in row["frames"]]
         assert row["true_ranking"] == true_ranking(progress)
+        if max(progress) - min(progress) <= PROGRESS_TOL:  # frames that all look alike: the rational teacher has no order to give
+            assert row["teacher_ranking"] is None and row["reason"] == "all-equal"
+            continue
         assert sorted(row["teacher_ranking"]) == [0, 1, 2] and row["reason"] is None
-        assert row["kendall_tau"] in (None, 1.0)  # rational teacher; None when every pair is tied
+        assert row["kendall_tau"] == 1.0
         assert {"input_tokens", "output_tokens", "latency_s", "shown_order"} <= set(row)
         assert {f["policy"] for f in row["frames"]} <= {"scripted", "random"}
     sheets = sorted((out / "sheets").glob("*.png"))
@@ -38,7 +41,8 @@ def test_label_with_the_simulated_teacher(tmp_path, capsys):
     width, height = Image.open(sheets[0]).size
     assert width == 3 * (48 + 4) + 4 and height > 48
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["queries"] == 5 and summary["answered_queries"] == 5 and summary["teacher"] == "sim"
+    all_equal = sum(r["reason"] == "all-equal" for r in rows)
+    assert summary["queries"] == 5 and summary["answered_queries"] == 5 - all_equal and summary["teacher"] == "sim"
     printed = capsys.readouterr().out
     assert "Kendall tau" in printed and "labels.jsonl" in printed
 

@@ -224,11 +224,15 @@ def _paper_comparison(ctx: _Context) -> str:
         paper=[_pct(m, s) for m, s in zip(table["paper_mean"], table["paper_sem"])],
         difference_pp=100 * table["difference"],
     )
-    formats = {"label": "", "task": "", "ours_n": "d", "ours": "", "paper_n": "d", "paper": "", "difference_pp": "+.1f"}
+    formats = {"label": "", "task": "", "ours_n": "d", "ours": "", "paper_n": "d", "paper": "", "difference_pp": "+.1f",
+               "difference_sem": "+.1f"}
     md = write_frame(shown, ctx.tables, "paper_comparison", "Final success (%): this report and the paper", formats,
                      raw=table)
     ctx.report.figures.append(plots.paper_comparison(table, ctx.figure("paper_comparison"), ctx.labels))
-    return text + md + ("\nThe paper's numbers are its appendix per-seed tables (`rankrl/data/paper_results.csv`)."
+    return text + md + ("\nThe paper's numbers are its appendix per-seed tables (`rankrl/data/paper_results.csv`); "
+                        "difference_sem is the difference over the SEM of a difference, sqrt(SEM_ours² + SEM_paper²) "
+                        "(a single seed has no SEM and counts 0).  The configurations match by method, K and M only: "
+                        "the teacher is not compared (the paper's was a VLM)."
                         "\n\n![paper comparison](figures/paper_comparison.png)\n")
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from importlib import resources
 
+import numpy as np
 import pandas as pd
 
 from rankrl.report.load import read_results_csv
@@ -26,8 +27,23 @@ def paper_results() -> pd.DataFrame:
     return read_results_csv(paper_results_path())
 
 
+def sem_units(difference: float, sem_a: float, sem_b: float) -> float:
+    """``difference`` over the SEM of a difference of two independent means, sqrt(sem_a² + sem_b²).
+
+    A side with one seed has no SEM (NaN) and contributes 0; NaN when both are 0 or unknown.
+    """
+    a = 0.0 if np.isnan(sem_a) else float(sem_a)
+    b = 0.0 if np.isnan(sem_b) else float(sem_b)
+    combined = float(np.hypot(a, b))
+    return difference / combined if combined > 0 else float("nan")
+
+
 def compare_with_paper(runs: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Mean ± SEM of ours and the paper's for every (task, configuration) both have; empty if none."""
+    """Mean ± SEM of ours and the paper's for every (task, configuration) both have; empty if none.
+
+    ``difference`` is ours minus the paper's; ``difference_sem`` the same in SEM units
+    (:func:`sem_units`): how many standard errors of the difference it spans.
+    """
     paper = paper_results() if paper is None else paper
     rows = []
     ours_groups = runs.groupby(["task", "key"], sort=False)
@@ -40,9 +56,10 @@ def compare_with_paper(runs: pd.DataFrame, paper: pd.DataFrame | None = None) ->
         rows.append({"task": task, "label": group["label"].iloc[0], "key": key, "order": group["order"].iloc[0],
                      "ours_n": len(group), "ours_mean": ours_mean, "ours_sem": ours_sem,
                      "paper_n": len(theirs[(task, key)]), "paper_mean": paper_mean, "paper_sem": paper_sem,
-                     "difference": ours_mean - paper_mean})
+                     "difference": ours_mean - paper_mean,
+                     "difference_sem": sem_units(ours_mean - paper_mean, ours_sem, paper_sem)})
     columns = ["task", "label", "key", "ours_n", "ours_mean", "ours_sem", "paper_n", "paper_mean", "paper_sem",
-               "difference"]
+               "difference", "difference_sem"]
     if not rows:
         return pd.DataFrame(columns=columns)
     table = pd.DataFrame(rows)

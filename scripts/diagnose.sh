@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The one-factor diagnosis of docs/learning.md: the Drawer Open Oracle from the paper's SAC
+# options towards Stable-Baselines3's, one change at a time, each in runs/diagnose/<factor>.
+# Rerunning skips finished runs and resumes unfinished ones.
+#   bash scripts/diagnose.sh            # all factors, one after another (about 15 min each on a free core)
+#   bash scripts/diagnose.sh mse clip   # only these
+set -euo pipefail
+cd "$(dirname "$0")/.."
+declare -A FACTORS=(
+  [base]=""
+  [scale-none]="--set loop.reward_scale=none"
+  [random-starts]="--set env.init_states=random"
+  [mt1-starts]="--set env.init_states=mt1"
+  [no-clip]="--set sac.target_q_clip=1e9 --set loop.reward_scale=none"
+  [mse]="--set sac.huber=false"
+  [target-every-step]="--set sac.target_update_every=1"
+  [alpha-sb3]="--set sac.init_alpha=1.0 --set sac.alpha_lr=3e-4"
+  [no-critic-reset]="--set loop.critic_reset=false"
+  [no-warmup]="--set loop.warmup_iterations=0"
+)
+ORDER=(base scale-none random-starts mt1-starts no-clip mse target-every-step alpha-sb3 no-critic-reset no-warmup)
+[ $# -gt 0 ] && ORDER=("$@")
+for factor in "${ORDER[@]}"; do
+  [ -n "${FACTORS[$factor]+x}" ] || { echo "unknown factor $factor (choices: ${!FACTORS[*]})" >&2; exit 2; }
+  # shellcheck disable=SC2086
+  python3 -m rankrl sweep sweeps/diagnose-drawer.yaml --out "runs/diagnose/$factor" ${FACTORS[$factor]}
+done

@@ -67,6 +67,7 @@ class _Context:
     report: Report
     bootstrap_reps: int
     seed: int
+    paper: bool = True
 
     @property
     def tables(self) -> Path:
@@ -136,10 +137,16 @@ def _learning_curves(ctx: _Context) -> str:
     curves = _ordered(add_labels(curves, ctx.base))
     _csv_ints(curves[CURVE_COLUMNS + ["sampling"]]).to_csv(ctx.out / "learning_curves.csv", index=False)
     ctx.report.files.append(ctx.out / "learning_curves.csv")
+    marks = None
+    if ctx.paper:
+        table = compare_with_paper(ctx.runs)
+        marks = {(t, lb): (m, e) for t, lb, m, e in zip(table["task"], table["label"], table["paper_mean"], table["paper_sem"])}
     ctx.report.figures.append(plots.learning_curves(curves, ctx.labels, ordered_tasks(curves),
-                                                    ctx.figure("learning_curves")))
+                                                    ctx.figure("learning_curves"), paper_marks=marks))
+    note = (" Stars at 100,000 steps mark the paper's final success (mean ± SEM over its seeds) for the same "
+            "configuration." if marks else "")
     return text + ("Success rate of the deterministic evaluation against environment steps; lines are the mean "
-                   "across seeds, bands ± one SEM.\n\n![learning curves](figures/learning_curves.png)\n")
+                   f"across seeds, bands ± one SEM.{note}\n\n![learning curves](figures/learning_curves.png)\n")
 
 
 def _paired_tests(ctx: _Context, stats: pd.DataFrame) -> str:
@@ -263,7 +270,8 @@ def build_report(
     runs = _ordered(add_labels(results.runs, base))
     comparisons = default_comparisons(runs, base) + [parse_comparison(text, base) for text in compare]
     report = Report(out)
-    ctx = _Context(results, runs, base, ordered_labels(runs), ordered_tasks(runs), out, report, bootstrap_reps, seed)
+    ctx = _Context(results, runs, base, ordered_labels(runs), ordered_tasks(runs), out, report, bootstrap_reps, seed,
+                   paper)
 
     _csv_ints(runs[RESULT_COLUMNS + ["sampling"]]).to_csv(out / "final_success.csv", index=False)
     extra = [c for c in METRIC_COLUMNS + ["run_dir"] if c in runs]

@@ -9,10 +9,13 @@ import numpy as np
 import pandas as pd
 from matplotlib import colormaps
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from rankrl.report.naming import task_sort_key, task_title
 
 DPI = 150
+PAPER_STEPS = 100_000
+"""Every run of the paper's tables lasted 100,000 environment steps."""
 
 
 def colors_for(labels: Sequence[str]) -> dict[str, tuple]:
@@ -26,8 +29,18 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def learning_curves(curves: pd.DataFrame, labels: Sequence[str], tasks: Sequence[str], path: Path) -> Path:
-    """Success rate against environment steps: mean ± SEM band across seeds, one panel per task."""
+def learning_curves(
+    curves: pd.DataFrame,
+    labels: Sequence[str],
+    tasks: Sequence[str],
+    path: Path,
+    paper_marks: Optional[dict[tuple[str, str], tuple[float, float]]] = None,
+) -> Path:
+    """Success rate against environment steps: mean ± SEM band across seeds, one panel per task.
+
+    ``paper_marks[(task, label)] = (mean, sem)`` (fractions) draws the paper's final success for
+    that configuration as a star with an error bar at the paper's last step (100,000).
+    """
     colors = colors_for(labels)
     fig = Figure(figsize=(4.2 * len(tasks), 3.6))
     axes = fig.subplots(1, len(tasks), squeeze=False)[0]
@@ -44,12 +57,17 @@ def learning_curves(curves: pd.DataFrame, labels: Sequence[str], tasks: Sequence
             (handle,) = ax.plot(x, y, color=colors[label], lw=1.6, marker="o", ms=2.5)
             ax.fill_between(x, y - e, y + e, color=colors[label], alpha=0.18, lw=0)
             handles[label] = handle
+            if paper_marks and (task, label) in paper_marks:
+                mean, sem = paper_marks[(task, label)]
+                ax.errorbar([PAPER_STEPS], [100 * mean], yerr=[0 if np.isnan(sem) else 100 * sem], color=colors[label],
+                            marker="*", ms=11, mec="black", mew=0.6, capsize=3, lw=0, elinewidth=1.2, zorder=4)
+                handles["paper's final success"] = Line2D([], [], marker="*", color="0.6", mec="black", ls="", ms=11)
         ax.set_title(task_title(task))
         ax.set_xlabel("environment steps")
         ax.set_ylim(-3, 103)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("success rate (%)")
-    shown = [lb for lb in labels if lb in handles]
+    shown = [lb for lb in [*labels, "paper's final success"] if lb in handles]
     axes[-1].legend([handles[lb] for lb in shown], shown, loc="upper left", bbox_to_anchor=(1.02, 1.0),
                     fontsize=8, frameon=False)
     return _save(fig, path)

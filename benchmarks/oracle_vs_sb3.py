@@ -18,12 +18,15 @@ reach), averaged over seeds: a ratio above 1 means rankrl needs fewer steps.
 Run:
     python benchmarks/oracle_vs_sb3.py --quick          # Door Close, 2x256, 15k steps, one seed (~10 min on 2 cores)
     python benchmarks/oracle_vs_sb3.py --task drawer-open --init-states fixed --steps 40000 --seeds 0 1
+    python benchmarks/oracle_vs_sb3.py --ours runs/diagnose/base/drawer-open/oracle/seed0   # reuse a finished Oracle run
+
+``--ours DIR`` takes rankrl's curve from a finished Oracle run (its config.json sets the
+task, starts, sizes, steps, seed and evaluation) and trains only SB3 to match.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import tempfile
 import time
@@ -35,17 +38,17 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import torch
 
-from rankrl.config import apply_overrides, get_preset
+from rankrl.config import TrainConfig, apply_overrides, get_preset
 from rankrl.envs import make_env
 from rankrl.evaluation import evaluate
 from rankrl.loop import EVAL_SEED_OFFSET, train
+from rankrl.runlog import read_eval
 
 
 def rankrl_curve(cfg: Any, out: Path) -> list[dict[str, float]]:
     """Train the Oracle with ``cfg``; its evaluation rows (env_step, success_rate, success_rate_final)."""
     train(cfg, out, progress_bar=False)
-    with (out / "eval.csv").open() as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    return read_eval(out)
 
 
 def sb3_curve(cfg: Any) -> list[dict[str, float]]:
@@ -117,13 +120,24 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0])
     p.add_argument("--eval-every", type=int, default=5_000)
     p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--ours", type=Path, nargs="+", default=None,
+                   help="finished rankrl Oracle run directories to compare against instead of training rankrl")
     args = p.parse_args()
     if args.quick:
         args.task, args.steps, args.seeds, args.eval_every = "door-close", 15_000, [0], 2_500
     torch.set_num_threads(1)
 
     results = []
-    for seed in args.seeds:
+    for run in args.ours or []:
+        cfg = TrainConfig.load(run / "config.json")
+        if cfg.loop.method != "oracle" or not (run / "summary.json").is_file():
+            raise SystemExit(f"--ours {run}: not a finished Oracle run")
+        ours = read_eval(run)
+        t0 = time.perf_counter()
+        theirs = sb3_curve(cfg)
+        args.task, args.init_states, args.preset, args.steps = cfg.env.task, cfg.env.init_states, cfg.preset, cfg.loop.total_steps
+        results.append((cfg.loop.seed, ours, theirs, float("nan"), time.perf_counter() - t0))
+    for seed in ([] if args.ours else args.seeds):
         cfg = apply_overrides(
             get_preset(args.preset),
             {

@@ -136,12 +136,18 @@ def test_resume_skips_a_checkpoint_cut_short_and_says_so(stopped, tmp_path):
     assert [int(line.split('"iteration": ')[1].split(",")[0]) for line in lines] == list(range(4))
 
 
-def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
-    cfg = tiny_config(**SMALL)
+@pytest.fixture
+def started(tmp_path) -> Path:
+    """A run directory whose run stopped after its first log line, before any checkpoint."""
     run = tmp_path / "run"
     run.mkdir()
-    cfg.save(run / "config.json")
+    tiny_config(**SMALL).save(run / "config.json")
     (run / "metrics.jsonl").write_text('{"iteration": 0}\n')
+    return run
+
+
+def test_resume_without_a_checkpoint_is_a_clear_error(started, tmp_path):
+    run = started
     before = snapshot(run)
     result = rankrl("train", "--resume", "run", cwd=tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr
@@ -171,13 +177,9 @@ def test_a_killed_process_leaves_no_lock_behind(tmp_path):
     RunLock(tmp_path).acquire().release()  # the kernel dropped the dead process's lock
 
 
-def test_prepare_fresh_allows_the_same_run_stopped_before_any_checkpoint(tmp_path):
-    cfg = tiny_config(**SMALL)
-    run = tmp_path / "run"
-    run.mkdir()
-    cfg.save(run / "config.json")
-    (run / "metrics.jsonl").write_text('{"iteration": 0}\n')
-    assert prepare_fresh(run, cfg) is None  # nothing resumable would be lost
+def test_prepare_fresh_allows_the_same_run_stopped_before_any_checkpoint(started):
+    run = started
+    assert prepare_fresh(run, tiny_config(**SMALL)) is None  # nothing resumable would be lost
     other = tiny_config(**{**SMALL, "loop.k": 4})
     with pytest.raises(RunDirError, match=r"other settings \(loop.k: 3 -> 4\)"):
         prepare_fresh(run, other)

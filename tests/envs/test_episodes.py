@@ -16,3 +16,24 @@ def test_collect_frames_mixes_scripted_and_random_episodes():
     assert list(pool.episode) == [0] * 6 + [1] * 6
     # the scripted policy opens the drawer; random actions barely move it
     assert pool.progress[:6].max() > 0.5 > pool.progress[6:].max()
+
+
+def test_noisy_episodes_give_up_at_partial_progress_and_keep_states():
+    from rankrl.envs.episodes import EpisodePlan, run_episodes
+
+    plans = [EpisodePlan("scripted"), EpisodePlan("noisy", noise=0.1, give_up=80)]
+    pool = run_episodes("drawer-open", 0, EnvConfig(task="drawer-open", image_size=32), plans, stride=20, max_steps=140)
+    assert pool.policy == ["scripted"] * 7 + ["noisy"] * 7
+    assert pool.states.shape == (14, 39) and pool.states.dtype == np.float32
+    scripted, noisy = pool.progress[:7], pool.progress[7:]
+    assert scripted.max() > 0.9 and noisy.max() < scripted.max()  # it stopped pulling before the drawer was open
+
+
+def test_unknown_policy_is_a_config_error():
+    import pytest
+
+    from rankrl.config import ConfigError
+    from rankrl.envs.episodes import EpisodePlan
+
+    with pytest.raises(ConfigError, match="expected one of"):
+        EpisodePlan("greedy")

@@ -1,12 +1,42 @@
-"""Frames from scripted and random episodes of a task: for labelling trials, tests and benchmarks."""
+"""Frames from scripted, noisy-scripted and random episodes of a task: for labelling trials, studies, tests and benchmarks.
+
+Three policies drive an episode (:class:`EpisodePlan`):
+
+* ``scripted``: Meta-World's expert policy, which solves the task;
+* ``noisy``: the expert policy plus Gaussian action noise, acting at random
+  from a ``give_up`` step on, so the episode stops at partial progress;
+* ``random``: uniform random actions (exploration; progress stays near 0).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional, Sequence
 
 import numpy as np
 
-from rankrl.config import EnvConfig
+from rankrl.config import ConfigError, EnvConfig
+
+POLICIES = ("scripted", "noisy", "random")
+
+
+@dataclass(frozen=True)
+class EpisodePlan:
+    """How one episode is driven.
+
+    Attributes:
+        policy: one of :data:`POLICIES`.
+        noise: standard deviation of the Gaussian noise added to the expert's actions (``noisy``).
+        give_up: the step from which a ``noisy`` episode acts at random (None: never).
+    """
+
+    policy: str
+    noise: float = 0.0
+    give_up: Optional[int] = None
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ConfigError("episode policy", self.policy, f"one of {list(POLICIES)}")
 
 
 @dataclass
@@ -17,10 +47,70 @@ class FramePool:
     progress: np.ndarray  # float [N]
     episode: np.ndarray  # int [N]
     step: np.ndarray  # int [N]
-    policy: list[str]  # "scripted" | "random", per frame
+    policy: list[str]  # one of POLICIES, per frame
+    states: Optional[np.ndarray] = None  # float32 [N, D]: the observation the frame shows
 
     def __len__(self) -> int:
         return int(self.progress.shape[0])
+
+
+def run_episodes(
+    task: str,
+    seed: int,
+    env_config: EnvConfig,
+    plans: Sequence[EpisodePlan],
+    stride: int,
+    max_steps: int,
+) -> FramePool:
+    """Run one episode per plan and keep every ``stride``-th step's frame, progress and observation.
+
+    Episode ``e`` starts from ``reset(seed=seed * 1000 + e)``; one generator
+    seeded with ``seed`` draws the action noise and the random actions, in
+    episode order, so the pool depends only on its arguments.
+
+    Args:
+        task: Meta-World task (short or full name).
+        seed: seeds the environment, the initial states and the actions.
+        env_config: frame size, camera and the other rendering settings.
+        plans: one :class:`EpisodePlan` per episode.
+        stride: keep the frame of every ``stride``-th step (steps 1, 2, ... after reset).
+        max_steps: episode length (capped at the environment's horizon).
+
+    Returns:
+        The frames with their progress, episode index, step, policy and state.
+    """
+    from rankrl.envs.metaworld import make_env
+
+    env = make_env(task, seed, env_config)
+    rng = np.random.default_rng(seed)
+    frames, progress, episode, step, policy, states = [], [], [], [], [], []
+    low, high = env.action_space.low, env.action_space.high
+    try:
+        for ep, plan in enumerate(plans):
+            obs, _ = env.reset(seed=seed * 1000 + ep)
+            for t in range(1, min(max_steps, env.max_episode_steps) + 1):
+                exploring = plan.policy == "random" or (plan.give_up is not None and t >= plan.give_up)
+                if exploring:
+                    action = rng.uniform(low, high).astype(np.float32)
+                else:
+                    action = env.scripted_action(obs)
+                    if plan.noise > 0:
+                        action = np.clip(action + rng.normal(0.0, plan.noise, action.shape), low, high).astype(np.float32)
+                obs, _, terminated, truncated, info = env.step(action)
+                if t % stride == 0:
+                    frames.append(env.render_frame())
+                    progress.append(float(info["progress"]))
+                    episode.append(ep)
+                    step.append(t)
+                    policy.append(plan.policy)
+                    states.append(np.asarray(obs, dtype=np.float32))
+                if terminated or truncated:
+                    break
+    finally:
+        env.close()
+    return FramePool(
+        np.stack(frames), np.asarray(progress), np.asarray(episode), np.asarray(step), policy, np.stack(states)
+    )
 
 
 def collect_frames(
@@ -32,31 +122,6 @@ def collect_frames(
     max_steps: int,
 ) -> FramePool:
     """Frames every ``stride`` steps of ``episodes`` episodes: the first half scripted, the rest random."""
-    from rankrl.envs.metaworld import make_env
-
-    env = make_env(task, seed, env_config)
-    rng = np.random.default_rng(seed)
-    frames, progress, episode, step, policy = [], [], [], [], []
     n_scripted = (episodes + 1) // 2
-    try:
-        for ep in range(episodes):
-            scripted = ep < n_scripted
-            obs, _ = env.reset(seed=seed * 1000 + ep)
-            for t in range(1, min(max_steps, env.max_episode_steps) + 1):
-                if scripted:
-                    action = env.scripted_action(obs)
-                else:
-                    low, high = env.action_space.low, env.action_space.high
-                    action = rng.uniform(low, high).astype(np.float32)
-                obs, _, terminated, truncated, info = env.step(action)
-                if t % stride == 0:
-                    frames.append(env.render_frame())
-                    progress.append(float(info["progress"]))
-                    episode.append(ep)
-                    step.append(t)
-                    policy.append("scripted" if scripted else "random")
-                if terminated or truncated:
-                    break
-    finally:
-        env.close()
-    return FramePool(np.stack(frames), np.asarray(progress), np.asarray(episode), np.asarray(step), policy)
+    plans = [EpisodePlan("scripted" if ep < n_scripted else "random") for ep in range(episodes)]
+    return run_episodes(task, seed, env_config, plans, stride, max_steps)

@@ -1,4 +1,4 @@
-"""A live progress bar for training: step, iteration, latest success rate, teacher calls and cost."""
+"""Live progress bars (training: step, iteration, latest success rate, teacher calls and cost) and the end-of-run summary."""
 
 from __future__ import annotations
 
@@ -6,6 +6,23 @@ from typing import Any, Optional
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+
+def progress_bar(label: str, console: Console) -> Progress:
+    """A rich bar with rankrl's columns: ``label``, the bar, done/total, a free ``info`` field, elapsed and remaining time.
+
+    Add tasks with an ``info`` field: ``bar.add_task(label, total=n, info="")``.
+    """
+    return Progress(
+        TextColumn(f"[bold]{label}[/]"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    )
 
 
 class TrainProgress:
@@ -21,16 +38,7 @@ class TrainProgress:
 
     def __enter__(self) -> "TrainProgress":
         if self.enabled:
-            self._progress = Progress(
-                TextColumn("[bold]train[/]"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("{task.fields[info]}"),
-                TimeElapsedColumn(),
-                TimeRemainingColumn(),
-                console=self.console,
-                transient=False,
-            )
+            self._progress = progress_bar("train", self.console)
             self._progress.__enter__()
             self._task = self._progress.add_task("train", total=self.iterations, info="")
         return self

@@ -17,7 +17,7 @@ def test_every_subcommand_is_registered(capsys):
         main(["--help"])
     assert err.value.code == 0
     out = capsys.readouterr().out
-    for command in ("preview", "label", "train", "sweep", "report", "bench"):
+    for command in ("preview", "label", "train", "sweep", "report", "bench", "study"):
         assert command in out
 
 

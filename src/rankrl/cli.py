@@ -1,4 +1,4 @@
-"""The ``rankrl`` console script: preview, label, train, sweep, report, bench."""
+"""The ``rankrl`` console script: preview, label, train, sweep, report, bench, study."""
 
 from __future__ import annotations
 
@@ -125,6 +125,7 @@ def make_parser() -> argparse.ArgumentParser:
     from rankrl.sweep.cli import register_cli as register_sweep
     from rankrl.report.cli import register_cli as register_report
     from rankrl.bench import register_cli as register_bench
+    from rankrl.study.cli import register_cli as register_study
 
     register_preview(sub)
     register_label(sub)
@@ -132,6 +133,7 @@ def make_parser() -> argparse.ArgumentParser:
     register_sweep(sub)
     register_report(sub)
     register_bench(sub)
+    register_study(sub)
     return parser
 
 

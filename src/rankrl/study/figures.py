@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Sequence
 
@@ -23,7 +24,7 @@ from matplotlib.ticker import FuncFormatter, NullFormatter
 from rankrl.report.plots import colors_for
 from rankrl.study.analysis import config_label, curves, pl_minus_kwise, quality_by_budget
 from rankrl.study.grid import PAIRWISE
-from rankrl.study.metrics import METRIC_NAMES
+from rankrl.study.metrics import METRIC_NAMES, METRIC_RANGES
 
 DPI = 110
 INPUT_NAMES = {"image": "image CNN", "state": "state MLP"}
@@ -31,14 +32,23 @@ AXES = (("queries", "queries"), ("frames_shown", "frames shown"), ("cost_usd", "
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    """Save as a 256-colour PNG: line plots lose nothing visible and the files stay at tens of KB."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=DPI, bbox_inches="tight")
+    buffer.seek(0)
+    with Image.open(buffer) as image:
+        image.convert("RGB").quantize(colors=256).save(path, optimize=True)
     return path
 
 
-def _band(ax, x: np.ndarray, line: pd.DataFrame, color: tuple, label: str, marker: str = "o") -> None:
-    ax.plot(x, line["mean"], color=color, lw=1.5, marker=marker, ms=3, label=label)
+def _band(ax, x: np.ndarray, line: pd.DataFrame, color: tuple, label: str,
+          limits: tuple[float, float] = (-np.inf, np.inf)) -> None:
+    """The mean as a line and its interval as a band, drawn within ``limits`` (a metric's range)."""
+    ax.plot(x, line["mean"], color=color, lw=1.5, marker="o", ms=3, label=label)
     if line["low"].notna().any():
-        ax.fill_between(x, line["low"], line["high"], color=color, alpha=0.18, lw=0)
+        ax.fill_between(x, line["low"].clip(*limits), line["high"].clip(*limits), color=color, alpha=0.18, lw=0)
 
 
 def _log_x(ax) -> None:
@@ -65,7 +75,8 @@ def quality_vs_budget(results: pd.DataFrame, inputs: Sequence[str], k: int, metr
             for method, kk in methods:
                 line = data[(data["input"] == input_kind) & (data["method"] == method) & (data["k"] == kk)]
                 line = line.sort_values(column)
-                _band(ax, line[column].to_numpy(), line, colors[config_label(method, kk)], config_label(method, kk))
+                _band(ax, line[column].to_numpy(), line, colors[config_label(method, kk)], config_label(method, kk),
+                      METRIC_RANGES[metric])
             _log_x(ax)
             ax.set_xlabel(title)
             ax.grid(alpha=0.3)
@@ -92,7 +103,7 @@ def quality_by_teacher(results: pd.DataFrame, inputs: Sequence[str], teachers: S
                 line = data[(data["input"] == input_kind) & (data["teacher"] == teacher)
                             & (data["method"] == method) & (data["k"] == kk)].sort_values("budget_frames")
                 _band(ax, line["budget_frames"].to_numpy(), line, colors[config_label(method, kk)],
-                      config_label(method, kk))
+                      config_label(method, kk), METRIC_RANGES[metric])
             _log_x(ax)
             ax.set_xticks(sorted(data["budget_frames"].unique()))
             ax.set_title(teacher, fontsize=9)
@@ -141,7 +152,7 @@ def quality_vs_k(results: pd.DataFrame, inputs: Sequence[str], teachers: Sequenc
                 line = data[(data["input"] == input_kind) & (data["teacher"] == teacher)
                             & (data["budget_frames"] == budget)].sort_values("k")
                 if not line.empty:
-                    _band(ax, line["k"].to_numpy(), line, colors[teacher], teacher)
+                    _band(ax, line["k"].to_numpy(), line, colors[teacher], teacher, METRIC_RANGES[metric])
             ax.set_xticks(sorted(data["k"].unique()))
             ax.set_title(f"{budget} frames shown", fontsize=9)
             ax.grid(alpha=0.3)

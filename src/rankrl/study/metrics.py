@@ -22,6 +22,7 @@ from rankrl.teachers.audit import PROGRESS_TOL, pairwise_accuracy
 
 METRICS = ("kendall_tau", "pairwise_accuracy", "top1_accuracy")
 METRIC_NAMES = {"kendall_tau": "Kendall τ", "pairwise_accuracy": "pairwise accuracy", "top1_accuracy": "top-1 accuracy"}
+METRIC_RANGES = {"kendall_tau": (-1.0, 1.0), "pairwise_accuracy": (0.0, 1.0), "top1_accuracy": (0.0, 1.0)}
 
 
 @dataclass

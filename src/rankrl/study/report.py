@@ -112,7 +112,8 @@ class StudyReport:
             f"* Cost: ${s.prices.per_query:.2e} per query + ${s.prices.per_image:.2e} per image.",
             f"* Metric in the text: held-out {METRIC_NAMES[self.metric]}; intervals are 95 % t intervals over seeds "
             "(each seed's cells averaged first).",
-            f"* Wall time: {total / 60:.1f} min over {len(runs)} invocation(s)"
+            f"* Wall time: {total / 60:.1f} min over {len(runs)} invocation(s), CPU time "
+            f"{sum(r.get('cpu_seconds', 0.0) for r in runs) / 60:.1f} min"
             + (f"; load average at the start of the last {runs[-1]['load_average_start'][0]:.1f} "
                f"on {runs[-1]['cpus']} CPUs" if runs else "") + ".",
             "",

@@ -1,5 +1,7 @@
-"""A live progress bar for training: step, iteration, latest success rate, teacher calls and cost,
-and, while a teacher keeps the loop waiting, a status line under the bar (where to give the labels)."""
+"""Live progress bars and the end-of-run summary.
+
+Training shows step, iteration, latest success rate, teacher calls and cost and, while a
+teacher keeps the loop waiting, a status line under the bar (where to give the labels)."""
 
 from __future__ import annotations
 
@@ -21,6 +23,24 @@ class _ProgressWithStatus(Progress):
             yield Text(self.status, style="bold yellow")
 
 
+def progress_bar(label: str, console: Console) -> _ProgressWithStatus:
+    """A rich bar with rankrl's columns: ``label``, the bar, done/total, a free ``info`` field, elapsed and remaining time.
+
+    Add tasks with an ``info`` field: ``bar.add_task(label, total=n, info="")``.  Setting
+    ``bar.status`` shows a line under the bars.
+    """
+    return _ProgressWithStatus(
+        TextColumn(f"[bold]{label}[/]"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    )
+
+
 class TrainProgress:
     """Context manager around a rich progress bar; a no-op when disabled (tests, sweeps)."""
 
@@ -35,16 +55,7 @@ class TrainProgress:
 
     def __enter__(self) -> "TrainProgress":
         if self.enabled:
-            self._progress = _ProgressWithStatus(
-                TextColumn("[bold]train[/]"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("{task.fields[info]}"),
-                TimeElapsedColumn(),
-                TimeRemainingColumn(),
-                console=self.console,
-                transient=False,
-            )
+            self._progress = progress_bar("train", self.console)
             self._progress.__enter__()
             self._task = self._progress.add_task("train", total=self.iterations, info="")
         return self

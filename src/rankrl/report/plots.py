@@ -49,7 +49,7 @@ def learning_curves(
     stats["sem"] = (stats["std"] / np.sqrt(stats["count"])).fillna(0.0)
     handles: dict[str, object] = {}
     for ax, task in zip(axes, tasks):
-        for label in labels:
+        for i, label in enumerate(labels):
             line = stats[(stats["task"] == task) & (stats["label"] == label)].sort_values("env_step")
             if line.empty:
                 continue
@@ -59,7 +59,8 @@ def learning_curves(
             handles[label] = handle
             if paper_marks and (task, label) in paper_marks:
                 mean, sem = paper_marks[(task, label)]
-                ax.errorbar([PAPER_STEPS], [100 * mean], yerr=[0 if np.isnan(sem) else 100 * sem], color=colors[label],
+                nudge = (i - (len(labels) - 1) / 2) * 0.02 * PAPER_STEPS  # stars of equal value stay apart
+                ax.errorbar([PAPER_STEPS + nudge], [100 * mean], yerr=[0 if np.isnan(sem) else 100 * sem], color=colors[label],
                             marker="*", ms=11, mec="black", mew=0.6, capsize=3, lw=0, elinewidth=1.2, zorder=4)
                 handles["paper's final success"] = Line2D([], [], marker="*", color="0.6", mec="black", ls="", ms=11)
         ax.set_title(task_title(task))

@@ -1,6 +1,6 @@
 """Environments whose rendered frames a teacher can judge: the 50 Meta-World v3 tasks and CartPole.
 
-``make_env`` imports MuJoCo and Meta-World on first use, so importing this
+:func:`make_env` imports MuJoCo and Meta-World on first use, so importing this
 package (configuration validation does) stays cheap.
 """
 
@@ -11,11 +11,11 @@ from typing import TYPE_CHECKING, Optional
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering unless the user chose a backend
 
-from rankrl.envs.tasks import list_tasks, resolve_task
+from rankrl.envs.tasks import CARTPOLE, list_tasks, resolve_task
 
 if TYPE_CHECKING:
     from rankrl.config import EnvConfig
-    from rankrl.envs.metaworld import RankEnv
+    from rankrl.envs.base import RankEnv
 
 __all__ = ["make_env", "resolve_task", "list_tasks"]
 
@@ -23,7 +23,29 @@ __all__ = ["make_env", "resolve_task", "list_tasks"]
 def make_env(
     task: str, seed: int, config: Optional["EnvConfig"] = None, pool_seed: Optional[int] = None
 ) -> "RankEnv":
-    """Build ``task`` (short or full Meta-World name, or ``cartpole``); see :func:`rankrl.envs.metaworld.make_env`."""
-    from rankrl.envs.metaworld import make_env as _make_env
+    """Build the environment of a task.
 
-    return _make_env(task, seed, config, pool_seed=pool_seed)
+    Args:
+        task: a short or full Meta-World name (``"drawer-open"``, ``"drawer-open-v3"``) or ``"cartpole"``.
+        seed: seeds the initial-state generator and the action and observation spaces.
+        config: the frame size, camera, rotation, robot visibility, horizon, initial states and
+            render settings (default ``EnvConfig(task=task)``); ``config.task`` is ignored in
+            favour of ``task``.
+        pool_seed: seeds the ``mt1`` position pool (default ``seed``); give a run's training and
+            evaluation environments the same one so that they share the 50 positions.
+
+    Returns:
+        A :class:`~rankrl.envs.metaworld.MetaWorldEnv` or a :class:`~rankrl.envs.cartpole.CartPoleEnv`.
+
+    Raises:
+        ConfigError: ``task`` names no task, or ``config`` holds a value the task cannot take
+            (an unknown camera or ``init_states`` mode, a ``start_position`` of the wrong length).
+    """
+    full = resolve_task(task)
+    if full == CARTPOLE:
+        from rankrl.envs.cartpole import CartPoleEnv
+
+        return CartPoleEnv(seed, config)
+    from rankrl.envs.metaworld import MetaWorldEnv
+
+    return MetaWorldEnv(full, seed, config, pool_seed=pool_seed)

@@ -29,7 +29,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from rankrl.config import EnvConfig
-from rankrl.envs.metaworld import RankEnv
+from rankrl.envs.base import RankEnv
 
 GRAVITY = 9.8
 CART_MASS = 1.0

@@ -114,7 +114,7 @@ def run_episodes(
     Returns:
         The frames with their progress, episode index, step, policy and state.
     """
-    from rankrl.envs.metaworld import make_env
+    from rankrl.envs import make_env
 
     env = make_env(task, seed, env_config)
     rng = np.random.default_rng(seed)

@@ -1,10 +1,4 @@
-"""Meta-World v3 tasks as rankrl environments, and :func:`make_env` for every task.
-
-A :class:`RankEnv` is a Gymnasium environment with what the rest of rankrl
-needs on top: a rendered frame for the teacher (:meth:`RankEnv.render_frame`,
-called only when a frame is needed, never inside ``step``), ground-truth
-progress in ``info["progress"]`` and :meth:`RankEnv.progress`, and a scripted
-policy (:meth:`RankEnv.scripted_action`) for previews and tests.
+"""Meta-World v3 tasks as rankrl environments (:class:`MetaWorldEnv`).
 
 Meta-World environments are built directly from their classes rather than
 through ``gym.make("Meta-World/MT1")``:
@@ -25,7 +19,6 @@ through ``gym.make("Meta-World/MT1")``:
 
 from __future__ import annotations
 
-import abc
 import warnings
 from typing import Any, Optional
 
@@ -33,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from rankrl.config import EnvConfig
+from rankrl.envs.base import RankEnv
 from rankrl.envs.tasks import (
     CAMERA_PRESETS,
     CARTPOLE,
@@ -50,33 +44,6 @@ _CAMERA_SEED = 12345
 _CAMERA_RESETS = 4
 _GENERIC_CAMERAS: dict[str, FreeCamera] = {}
 _MT1_POOLS: dict[tuple[str, int], np.ndarray] = {}
-
-
-class RankEnv(gym.Env, abc.ABC):
-    """What rankrl needs from an environment (see docs/architecture.md, section envs)."""
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
-    render_mode = "rgb_array"
-    task: str
-    short_name: str
-    max_episode_steps: int
-    reward_bound: float
-    """The largest |reward| a step can earn (``loop.reward_scale = "bound"`` divides by it)."""
-
-    @abc.abstractmethod
-    def render_frame(self) -> np.ndarray:
-        """The current state as an upright uint8 RGB frame [H, W, 3]."""
-
-    @abc.abstractmethod
-    def progress(self) -> float:
-        """Ground-truth task progress of the current state, in [0, 1]."""
-
-    @abc.abstractmethod
-    def scripted_action(self, obs: np.ndarray) -> np.ndarray:
-        """A scripted controller's action for ``obs`` (Meta-World's expert policies; a balancer for CartPole)."""
-
-    def render(self) -> np.ndarray:
-        return self.render_frame()
 
 
 def _reset_with_forward(env: Any) -> np.ndarray:
@@ -294,18 +261,3 @@ class MetaWorldEnv(RankEnv):
         if getattr(self, "_env", None) is not None:
             self._env.close()
             self._env = None
-
-
-def make_env(task: str, seed: int, config: Optional[EnvConfig] = None, pool_seed: Optional[int] = None) -> RankEnv:
-    """Build the environment of ``task`` (short or full Meta-World name, or ``cartpole``).
-
-    ``config`` sets the frame size, camera, rotation, robot visibility, horizon,
-    initial states and render settings; ``config.task`` is ignored in favour of
-    ``task``.  ``pool_seed`` seeds the ``mt1`` position pool (default ``seed``).
-    """
-    full = resolve_task(task)
-    if full == CARTPOLE:
-        from rankrl.envs.cartpole import CartPoleEnv
-
-        return CartPoleEnv(seed, config)
-    return MetaWorldEnv(full, seed, config, pool_seed=pool_seed)

@@ -27,7 +27,7 @@ from rankrl.buffer.frames import encode_jpeg
 from rankrl.config import EnvConfig, TeacherConfig
 from rankrl.envs.episodes import collect_frames
 from rankrl.teachers import HumanTeacher, Query
-from rankrl.teachers.label import sample_groups
+from rankrl.cli.label import sample_groups
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "teachers" / "human"))
 from human_helpers import start_chromium  # noqa: E402 - the tests' browser setup

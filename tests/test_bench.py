@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rankrl.bench import BENCHMARKS, find_benchmarks_dir, machine_info, run_all, to_markdown
+from rankrl.cli.bench import BENCHMARKS, find_benchmarks_dir, machine_info, run_all, to_markdown
 from rankrl.config import ConfigError
 
 

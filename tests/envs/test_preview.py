@@ -8,7 +8,8 @@ from PIL import Image
 
 from rankrl.config import ConfigError, EnvConfig
 from rankrl.envs import make_env
-from rankrl.envs.preview import preview, register_cli, scripted_shots, task_gallery
+from rankrl.cli.preview import register_cli
+from rankrl.envs.preview import preview, scripted_shots, task_gallery
 
 
 def _read(path):
@@ -73,3 +74,4 @@ def test_task_gallery(tmp_path):
     out = task_gallery(tmp_path / "tasks.png", tasks=("drawer-open", "door-close"), config=EnvConfig(image_size=48))
     image = _read(out)
     assert image.shape[1] == 2 * 150 and image.shape[0] > 2 * 48
+

@@ -8,7 +8,7 @@ from PIL import Image
 from rankrl.cli import main
 from rankrl.teachers.audit import PROGRESS_TOL, true_ranking
 from rankrl.envs.episodes import FramePool
-from rankrl.teachers.label import sample_groups
+from rankrl.cli.label import sample_groups
 
 SMALL = ["--image-size", "48", "--episodes", "2", "--max-steps", "24", "--stride", "3"]
 

@@ -1,4 +1,4 @@
-"""``rankrl preview``: check the camera before spending money on a VLM.
+"""Preview strips of scripted episodes (``rankrl preview``: check the camera before spending money on a VLM).
 
 A scripted episode (Meta-World's expert policy, or the LQR balancer for
 CartPole) runs twice from the same seed: once without rendering to find the
@@ -17,7 +17,6 @@ Each frame is captioned with its step and ground-truth progress.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import dataclasses
 from dataclasses import dataclass
@@ -27,7 +26,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from rankrl.config import ROBOT_VISIBILITY, ROTATIONS, ConfigError, EnvConfig
+from rankrl.config import EnvConfig
 from rankrl.envs.tasks import PAPER_TASKS, resolve_task, short_name
 
 _BACKGROUND = (255, 255, 255)
@@ -183,45 +182,3 @@ def task_gallery(
     out.parent.mkdir(parents=True, exist_ok=True)
     out_image.save(out)
     return out
-
-
-# --------------------------------------------------------------------------- CLI
-
-
-def register_cli(subparsers: Any) -> argparse.ArgumentParser:
-    """Add ``rankrl preview`` to an argparse subparsers object."""
-    defaults = EnvConfig()
-    p = subparsers.add_parser(
-        "preview",
-        help="write a strip of frames from a scripted episode, to check the camera",
-        description=(
-            "Run a scripted episode (Meta-World's expert policy; an LQR balancer for CartPole) and write its "
-            "start, middle, success and end frames, captioned with step and ground-truth progress, as one PNG."
-        ),
-    )
-    p.add_argument("--task", required=True, help="Meta-World task (short or -v3 name) or cartpole")
-    p.add_argument("--out", required=True, type=Path, help="PNG file to write")
-    p.add_argument("--seed", type=int, default=0, help="environment seed (default: 0)")
-    p.add_argument("--image-size", type=int, default=defaults.image_size, help="frame side in pixels (default: 300)")
-    p.add_argument("--robot", choices=ROBOT_VISIBILITY, default=defaults.robot, help="robot arm visibility")
-    p.add_argument("--camera", default=defaults.camera, help="'task' (object-focused) or a Meta-World camera name")
-    p.add_argument("--rotation", type=int, choices=ROTATIONS, default=defaults.rotation,
-                   help="degrees applied to XML cameras whose up-vector points down (default: 180)")  # fmt: skip
-    p.set_defaults(func=cmd_preview)
-    return p
-
-
-def cmd_preview(args: argparse.Namespace) -> int:
-    """``rankrl preview``: validate the flags, write the strip, print where it went."""
-    if args.image_size < 16:
-        raise ConfigError("env.image_size", args.image_size, "an integer >= 16")
-    cfg = EnvConfig(
-        task=resolve_task(args.task),
-        image_size=args.image_size,
-        camera=args.camera,
-        rotation=args.rotation,
-        robot=args.robot,
-    )
-    out = preview(cfg.task, args.out, seed=args.seed, config=cfg)
-    print(f"wrote {out}")
-    return 0

@@ -7,7 +7,6 @@ with the machine and the date, into one Markdown file.
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import importlib.util
 import json
@@ -25,7 +24,7 @@ BENCHMARKS = ("sac", "render", "relabel", "teacher", "iteration", "frame_store",
 
 def find_benchmarks_dir(start: Optional[Path] = None) -> Path:
     """benchmarks/ of the checkout: beside the working directory or above this package."""
-    candidates = [Path.cwd() / "benchmarks", Path(__file__).resolve().parents[2] / "benchmarks"]
+    candidates = [Path.cwd() / "benchmarks", Path(__file__).resolve().parents[3] / "benchmarks"]
     if start is not None:
         candidates.insert(0, Path(start))
     for c in candidates:

@@ -1,16 +1,12 @@
-"""The ``rankrl`` console script: preview, label, train, sweep, report, bench, study."""
+"""``rankrl train``: one run of the paper's Algorithms 1-4 from a preset, a config file or a resumed run."""
 
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Sequence
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-from rankrl.config import (  # noqa: E402
+from rankrl.config import (
     METHODS,
     PRESETS,
     TEACHER_KINDS,
@@ -29,7 +25,8 @@ List them all with: rankrl train --preset paper --help-fields
 """
 
 
-def _train_parser(sub: Any) -> argparse.ArgumentParser:
+def register_cli(sub: Any) -> argparse.ArgumentParser:
+    """Add ``rankrl train`` to an argparse subparsers object."""
     p = sub.add_parser(
         "train",
         help="train a policy on a learned reward (or the Oracle on the true reward)",
@@ -118,6 +115,7 @@ RESUME_FORBIDDEN = ("preset", "config")
 
 
 def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
+    """Run ``rankrl train`` (``extra``: the dotted field overrides argparse left); returns the exit code."""
     from rankrl.loop import default_run_dir, train
     from rankrl.progress import print_run_summary
 
@@ -156,55 +154,3 @@ def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
         summary = train(cfg, run_dir, overwrite=args.overwrite)
     print_run_summary(run_dir, summary)
     return 0
-
-
-def make_parser() -> argparse.ArgumentParser:
-    from rankrl import __version__
-
-    parser = argparse.ArgumentParser(
-        prog="rankrl",
-        description="Robot reward learning from vision-language-model rankings (Plackett-Luce / Bradley-Terry + SAC).",
-    )
-    parser.add_argument("--version", action="version", version=f"rankrl {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    from rankrl.envs.preview import register_cli as register_preview
-    from rankrl.teachers.label import register_cli as register_label
-    from rankrl.sweep.cli import register_cli as register_sweep
-    from rankrl.report.cli import register_cli as register_report
-    from rankrl.bench import register_cli as register_bench
-    from rankrl.study.cli import register_cli as register_study
-
-    register_preview(sub)
-    register_label(sub)
-    _train_parser(sub)
-    register_sweep(sub)
-    register_report(sub)
-    register_bench(sub)
-    register_study(sub)
-    return parser
-
-
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = make_parser()
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args, extra = parser.parse_known_args(argv)
-    if getattr(args, "func", None) is None:
-        parser.print_help()
-        return 2
-    try:
-        if args.func is cmd_train:
-            return args.func(args, extra)
-        if extra:
-            parser.error(f"unrecognized arguments: {' '.join(extra)}")
-        result = args.func(args)
-        return int(result or 0)
-    except ConfigError as err:
-        print(f"rankrl {args.command}: error: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())

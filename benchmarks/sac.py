@@ -33,7 +33,8 @@ import torch
 
 from rankrl.buffer.replay import Batch, ReplayBuffer
 from rankrl.config import SACConfig
-from rankrl.rl.sac import SAC, matmul_precision
+from rankrl.rl.sac import SAC
+from rankrl.rl.sac_machinery import matmul_precision
 
 OBS_DIM, ACT_DIM, HIDDEN, BATCH = 39, 4, (256, 256, 256), 512
 

@@ -12,15 +12,8 @@ import torch.nn.functional as F
 
 from rankrl.buffer.replay import Batch
 from rankrl.config import ConfigError, SACConfig
-from rankrl.rl.sac import (
-    SAC,
-    load_optimizer_in_place,
-    make_adam,
-    optimizer_tensors,
-    soft_bellman_target,
-    tanh_gaussian,
-    td_loss,
-)
+from rankrl.rl.sac import SAC, soft_bellman_target, tanh_gaussian, td_loss
+from rankrl.rl.sac_machinery import load_optimizer_in_place, make_adam, optimizer_tensors
 
 OBS, ACT, B = 5, 2, 64
 LOW, HIGH = np.array([-2.0, 0.0]), np.array([2.0, 1.0])

@@ -1,18 +1,21 @@
-"""Soft Actor-Critic (Haarnoja et al., 2018), the way rankrl's loop needs it, in one file.
+"""Soft Actor-Critic (Haarnoja et al., 2018), the way rankrl's loop needs it.
 
 Read top to bottom:
 
-1. small pure functions: device choice, the tanh-Gaussian policy sample, the
-   soft Bellman target, the TD loss;
+1. small pure functions: the tanh-Gaussian policy sample, the soft Bellman
+   target, the TD loss;
 2. the networks: a tanh-Gaussian ``Actor`` and ``TwinCritic``, both critics
    in one module with stacked weights, so each layer of both critics is one
    batched matmul;
-3. ``make_adam``: torch's fused Adam, skipped whenever a flag *on the
-   device* says so; this is how an update whose critic loss exceeds
-   ``max_critic_loss`` is skipped without reading the loss back to the host;
-4. ``SAC``: owns the networks, runs ``update(batch)`` (eager, compiled, or
-   replayed from a CUDA graph; the same numbers either way), ``act``,
-   ``metrics``, ``reset_critic`` and the exact-resume ``state_dict``.
+3. ``SAC``: owns the networks and runs the update (critic loss, actor loss,
+   temperature, target update), ``act``, ``metrics``, ``reset_critic`` and the
+   exact-resume ``state_dict``.
+
+The speed machinery lives beside it in :mod:`rankrl.rl.sac_machinery`: the
+optimisers' on-device skip flag (how an update whose critic loss exceeds
+``max_critic_loss`` is skipped without reading the loss back to the host), the
+precision and thread contexts, and CUDA-graph capture (the update runs eager,
+compiled, or replayed from a graph; the same numbers either way).
 
 Equations (``B`` the batch, ``a~`` fresh policy samples, ``alpha = exp(log_alpha)``)::
 
@@ -31,10 +34,9 @@ bounds in ``act``; the buffer's actions (environment scale) are mapped back.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -45,6 +47,17 @@ from torch.nn.utils import clip_grad_norm_
 
 from rankrl.config import ConfigError, SACConfig
 from rankrl.devices import resolve_device
+from rankrl.rl.sac_machinery import (
+    SMALL_ACT_BATCH,
+    CapturedUpdate,
+    capture_update,
+    load_optimizer_in_place,
+    make_adam,
+    matmul_precision,
+    one_cpu_thread,
+    optimizer_tensors,
+    to_cpu,
+)
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 METRIC_NAMES = (
@@ -201,113 +214,34 @@ class TwinCritic(nn.Module):
         return torch.stack(qs)
 
 
-def _to_cpu(tree: Any) -> Any:
-    """A copy of a nested dict/list of tensors with every tensor on the CPU."""
-    if isinstance(tree, Tensor):
-        return tree.detach().cpu().clone()
-    if isinstance(tree, dict):
-        return {k: _to_cpu(v) for k, v in tree.items()}
-    if isinstance(tree, (list, tuple)):
-        return type(tree)(_to_cpu(v) for v in tree)
-    return tree
-
-
-SMALL_ACT_BATCH = 64
-"""``act`` on at most this many observations runs on one CPU thread."""
-
-
-@contextlib.contextmanager
-def _one_cpu_thread(enabled: bool) -> Iterator[None]:
-    """Run torch on one thread inside the block.
-
-    A single observation's matmuls are tiny, but MKL still splits them across
-    threads; on a CPU shared with the simulator the thread handshakes cost
-    ten times the arithmetic (about 70 us against 900 us per ``act`` on a busy
-    2-core machine).
-    """
-    if not enabled:
-        yield
-        return
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(threads)
-
-
-@contextlib.contextmanager
-def matmul_precision(precision: str) -> Iterator[None]:
-    """``torch.set_float32_matmul_precision(precision)`` inside the block; torch's settings are restored after.
-
-    The setting is global in torch, so SAC sets it around its own work only:
-    the reward model and the user's code keep theirs.
-    """
-    backends = torch.backends
-    saved = (torch.get_float32_matmul_precision(), backends.mkldnn.matmul.fp32_precision, backends.cuda.matmul.fp32_precision)
-    torch.set_float32_matmul_precision(precision)
-    try:
-        yield
-    finally:
-        torch.set_float32_matmul_precision(saved[0])
-        backends.mkldnn.matmul.fp32_precision, backends.cuda.matmul.fp32_precision = saved[1:]
-
-
-# ----------------------------------------------------------------------------- optimiser
-
-
-def make_adam(params: Sequence[Tensor], lr: float, skip: Tensor) -> torch.optim.Adam:
-    """Fused Adam whose steps are skipped while the 0-dim float tensor ``skip`` holds 1.
-
-    This reuses the ``found_inf`` protocol of torch's fused optimisers (what
-    ``torch.amp.GradScaler`` uses to skip steps with overflowing gradients): a
-    skipped step leaves parameters, moments and the step count unchanged, and
-    the flag is read on the device, not on the host.  Optimiser state is
-    created up front (by one skipped step) so that every tensor an update
-    writes exists before a CUDA graph is captured.
-    """
-    params = list(params)
-    opt = torch.optim.Adam(params, lr=lr, fused=True, capturable=params[0].device.type == "cuda")
-    opt.found_inf = skip  # read by Adam.step when fused
-    saved = skip.clone()
-    with torch.no_grad():
-        skip.fill_(1.0)
-        for p in params:
-            p.grad = torch.zeros_like(p)
-        opt.step()
-        skip.copy_(saved)
-    opt.zero_grad(set_to_none=True)
-    return opt
-
-
-def optimizer_tensors(opt: torch.optim.Optimizer) -> list[Tensor]:
-    """Every state tensor of an optimiser (moments and step counts), in parameter order."""
-    return [t for group in opt.param_groups for p in group["params"] for t in opt.state[p].values()]
-
-
-@torch.no_grad()
-def load_optimizer_in_place(opt: torch.optim.Optimizer, state: dict[str, Any]) -> None:
-    """``opt.load_state_dict(state)``, but copying into the existing state tensors (captured graphs stay valid)."""
-    old = {p: dict(opt.state[p]) for group in opt.param_groups for p in group["params"]}
-    opt.load_state_dict(state)
-    for p, tensors in old.items():
-        for key, tensor in tensors.items():
-            tensor.copy_(opt.state[p][key])
-            opt.state[p][key] = tensor
-
-
 # ----------------------------------------------------------------------------- SAC
 
 
 class SAC:
     """Soft Actor-Critic with fused twin critics, a skip guard on the critic loss and no host syncs in ``update``.
 
-    ``fused_critics=False`` runs the critics one after the other (the plain
-    reference path).  ``cuda_graphs`` (default: on when the device is CUDA)
-    captures the update once per batch size and replays it; ``config.compile``
-    wraps the update in ``torch.compile`` (errors propagate: it was asked for).
-    If CUDA graph capture fails, the eager path is used with a warning.  All
-    paths give the same numbers up to floating-point rounding.
+    ``cuda_graphs`` (default: on when the device is CUDA) captures the update
+    once per batch size and replays it; ``config.compile`` wraps the update in
+    ``torch.compile`` (errors propagate: it was asked for).  If CUDA graph
+    capture fails, the eager path is used with a warning.  All paths give the
+    same numbers up to floating-point rounding.
+
+    Args:
+        obs_dim: observation size ``D``.
+        act_dim: action size ``A``.
+        config: network widths, learning rates, discount, target clip, skip threshold, device, ...
+        action_low: the environment's lower action bounds ``[A]``.
+        action_high: the environment's upper action bounds ``[A]``.
+        seed: seeds the network initialisation and the policy noise.
+        fused_critics: every layer of both critics in one batched matmul; False runs the
+            critics one after the other (the plain reference path).
+        cuda_graphs: capture and replay the update on CUDA (None: on for a CUDA device).
+
+    Raises:
+        ValueError: a dimension below 1, or action bounds of the wrong shape, not finite,
+            or with ``low >= high``.
+        ConfigError: ``config.hidden`` is empty or holds a width below 1, or ``config.device``
+            is unavailable.
     """
 
     def __init__(
@@ -366,23 +300,31 @@ class SAC:
         if config.compile:
             self._step_fn = torch.compile(self._step)
         self.use_cuda_graphs = self.device.type == "cuda" if cuda_graphs is None else bool(cuda_graphs and self.device.type == "cuda")
-        self._graphs: dict[int, tuple[dict[str, Tensor], Any, Any]] = {}
+        self._graphs: dict[int, CapturedUpdate] = {}
 
     # ------------------------------------------------------------------ acting
 
     @property
     def alpha(self) -> float:
-        """Current temperature (syncs)."""
+        """The current temperature ``exp(log_alpha)`` (syncs)."""
         return float(self.log_alpha.detach().exp())
 
     @torch.inference_mode()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
-        """Action(s) in the environment's bounds for one observation ``[D]`` or a batch ``[N, D]``."""
+        """The policy's action for one observation or a batch.
+
+        Args:
+            obs: one observation ``[D]`` or a batch ``[N, D]``.
+            deterministic: take the mean action ``tanh(mean)`` instead of a sample.
+
+        Returns:
+            The action ``[A]`` (or ``[N, A]``), in ``[action_low, action_high]``.
+        """
         x = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
         single = x.ndim == 1
         x = x.unsqueeze(0) if single else x
         small = self.device.type == "cpu" and x.shape[0] <= SMALL_ACT_BATCH
-        with _one_cpu_thread(small), matmul_precision(self.config.matmul_precision):
+        with one_cpu_thread(small), matmul_precision(self.config.matmul_precision):
             mean, log_std = self.actor(x)
             if deterministic:
                 u = mean
@@ -451,9 +393,19 @@ class SAC:
             target.lerp_(source, weight)
 
     def update(self, batch: Any) -> None:
-        """One gradient update from a :class:`~rankrl.buffer.replay.Batch` (tensors on this device).
+        """One gradient update: critics, actor, temperature, and the targets every ``target_update_every``.
 
-        Nothing is read back to the host; call :meth:`metrics` to see the losses.
+        Nothing is read back to the host; call :meth:`metrics` to see the losses.  When the
+        critic loss exceeds ``config.max_critic_loss`` (or is not finite) nothing changes,
+        but the update is counted.
+
+        Args:
+            batch: a :class:`~rankrl.buffer.replay.Batch` with tensors on this device
+                (``obs [B, D]``, ``action [B, A]`` in the environment's scale, ``reward [B]``,
+                ``next_obs [B, D]``, ``not_done [B]``).
+
+        Raises:
+            ValueError: the batch's tensors do not have those shapes.
         """
         with matmul_precision(self.config.matmul_precision):
             self._update(batch)
@@ -472,87 +424,31 @@ class SAC:
             )
         graph = self._graph_for(b) if self.use_cuda_graphs else None
         if graph is not None:
-            static, step_graph, target_graph = graph
             for name in ("obs", "action", "reward", "next_obs", "not_done"):
-                static[name].copy_(getattr(batch, name), non_blocking=True)
-            static["noise"].normal_(generator=self._gen)
-            step_graph.replay()
+                graph.inputs[name].copy_(getattr(batch, name), non_blocking=True)
+            graph.inputs["noise"].normal_(generator=self._gen)
+            graph.step.replay()
         else:
-            target_graph = None
             noise = torch.randn((2, b, self.act_dim), generator=self._gen, device=self.device)
             self._step_fn(batch.obs, batch.action, batch.reward, batch.next_obs, batch.not_done, noise)
         self.n_updates += 1
         self._calls_since_metrics += 1
         if self.n_updates % self.config.target_update_every == 0:
-            if target_graph is not None:
-                target_graph.replay()
+            if graph is not None:
+                graph.target.replay()
             else:
                 self._target_update()
-
-    # ------------------------------------------------------------------ CUDA graphs
-
-    def _learned_tensors(self) -> list[Tensor]:
-        """Networks, temperature and optimiser state: what an update learns."""
-        return [
-            *self.actor.parameters(),
-            *self.critic.parameters(),
-            *self.target_critic.parameters(),
-            self.log_alpha,
-            *optimizer_tensors(self.actor_opt),
-            *optimizer_tensors(self.critic_opt),
-            *optimizer_tensors(self.alpha_opt),
-        ]
-
-    def _mutable_tensors(self) -> list[Tensor]:
-        """Every tensor an update writes to."""
-        return [*self._learned_tensors(), self._skip, self._ok, self._sums, self._applied]
-
-    def _graph_for(self, batch_size: int) -> tuple[dict[str, Tensor], Any, Any] | None:
-        """The captured update (and target update) for this batch size; None if capture failed."""
-        if batch_size in self._graphs:
-            return self._graphs[batch_size]
-        dev = self.device
-        static = {
-            "obs": torch.zeros(batch_size, self.obs_dim, device=dev),
-            "action": self._act_center.expand(batch_size, self.act_dim).clone(),
-            "reward": torch.zeros(batch_size, device=dev),
-            "next_obs": torch.zeros(batch_size, self.obs_dim, device=dev),
-            "not_done": torch.ones(batch_size, device=dev),
-            "noise": torch.zeros(2, batch_size, self.act_dim, device=dev),
-        }
-        # Warm-up runs really update; snapshot everything and put it back afterwards.
-        with torch.no_grad():
-            snapshot = [t.detach().clone() for t in self._mutable_tensors()]
-        try:
-            side = torch.cuda.Stream(device=dev)
-            side.wait_stream(torch.cuda.current_stream(dev))
-            with torch.cuda.stream(side):
-                for _ in range(3):
-                    self._step_fn(**static)
-                    self._target_update()
-            torch.cuda.current_stream(dev).wait_stream(side)
-            step_graph = torch.cuda.CUDAGraph()
-            with torch.cuda.graph(step_graph):
-                self._step_fn(**static)
-            target_graph = torch.cuda.CUDAGraph()
-            with torch.cuda.graph(target_graph, pool=step_graph.pool()):
-                self._target_update()
-        except Exception as exc:  # noqa: BLE001 - any capture failure falls back to the eager path
-            warnings.warn(f"SAC: CUDA graph capture failed ({exc!r}); using the eager update", stacklevel=3)
-            self.use_cuda_graphs = False
-            entry = None
-        else:
-            entry = (static, step_graph, target_graph)
-            self._graphs[batch_size] = entry
-        with torch.no_grad():
-            for t, saved in zip(self._mutable_tensors(), snapshot):
-                t.copy_(saved)
-        return entry
 
     # ------------------------------------------------------------------ logging
 
     def metrics(self) -> dict[str, float]:
-        """Means over the updates applied since the last call, plus counters; the one host sync."""
+        """Means over the updates applied since the last call, plus counters; the one host sync.
+
+        Returns:
+            ``critic_loss``, ``actor_loss``, ``alpha_loss``, ``q``, ``target_q``, ``entropy``,
+            ``critic_grad_norm``, ``actor_grad_norm`` (NaN when no update was applied),
+            ``alpha``, ``skipped_updates`` (since the last call) and ``updates`` (in all).
+        """
         values = torch.cat([self._sums, self._applied, self.log_alpha.detach().exp().view(1)]).cpu()
         applied = float(values[-2])
         out: dict[str, float] = {
@@ -582,16 +478,21 @@ class SAC:
             t.zero_()
 
     def state_dict(self) -> dict[str, Any]:
-        """Networks, alpha, optimiser moments, counters and RNG states (CPU tensors): an exact resume point."""
+        """An exact resume point: after :meth:`load_state_dict` the next update is the same.
+
+        Returns:
+            Networks, ``log_alpha``, optimiser moments, the update count and the RNG
+            states, as CPU tensors.
+        """
         return {
             "device_type": self.device.type,
             "actor": {k: v.cpu().clone() for k, v in self.actor.state_dict().items()},
             "critic": {k: v.cpu().clone() for k, v in self.critic.state_dict().items()},
             "target_critic": {k: v.cpu().clone() for k, v in self.target_critic.state_dict().items()},
             "log_alpha": self.log_alpha.detach().cpu().clone(),
-            "actor_opt": _to_cpu(self.actor_opt.state_dict()),
-            "critic_opt": _to_cpu(self.critic_opt.state_dict()),
-            "alpha_opt": _to_cpu(self.alpha_opt.state_dict()),
+            "actor_opt": to_cpu(self.actor_opt.state_dict()),
+            "critic_opt": to_cpu(self.critic_opt.state_dict()),
+            "alpha_opt": to_cpu(self.alpha_opt.state_dict()),
             "n_updates": self.n_updates,
             "init_rng": self._init_gen.get_state(),
             "rng": self._gen.get_state(),
@@ -599,7 +500,12 @@ class SAC:
 
     @torch.no_grad()
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Load in place (captured graphs stay valid).  The policy RNG is restored when the device type matches."""
+        """Load a :meth:`state_dict` in place (captured graphs and compiled code stay valid).
+
+        Args:
+            state: what :meth:`state_dict` returned, on this SAC's sizes.  Its policy-noise RNG
+                is restored only when it comes from the same device type (with a warning otherwise).
+        """
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
         self.target_critic.load_state_dict(state["target_critic"])
@@ -621,3 +527,40 @@ class SAC:
         self._applied.zero_()
         self._ok.zero_()
         self._calls_since_metrics = 0
+
+    # ------------------------------------------------------------------ CUDA graphs
+
+    def _learned_tensors(self) -> list[Tensor]:
+        """Networks, temperature and optimiser state: what an update learns."""
+        return [
+            *self.actor.parameters(),
+            *self.critic.parameters(),
+            *self.target_critic.parameters(),
+            self.log_alpha,
+            *optimizer_tensors(self.actor_opt),
+            *optimizer_tensors(self.critic_opt),
+            *optimizer_tensors(self.alpha_opt),
+        ]
+
+    def _mutable_tensors(self) -> list[Tensor]:
+        """Every tensor an update writes to."""
+        return [*self._learned_tensors(), self._skip, self._ok, self._sums, self._applied]
+
+    def _graph_for(self, batch_size: int) -> CapturedUpdate | None:
+        """The captured update (and target update) for this batch size; None if capture failed."""
+        if batch_size not in self._graphs:
+            dev = self.device
+            inputs = {
+                "obs": torch.zeros(batch_size, self.obs_dim, device=dev),
+                "action": self._act_center.expand(batch_size, self.act_dim).clone(),
+                "reward": torch.zeros(batch_size, device=dev),
+                "next_obs": torch.zeros(batch_size, self.obs_dim, device=dev),
+                "not_done": torch.ones(batch_size, device=dev),
+                "noise": torch.zeros(2, batch_size, self.act_dim, device=dev),
+            }
+            captured = capture_update(self._step_fn, self._target_update, inputs, self._mutable_tensors())
+            if captured is None:
+                self.use_cuda_graphs = False
+                return None
+            self._graphs[batch_size] = captured
+        return self._graphs[batch_size]

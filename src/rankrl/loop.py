@@ -82,7 +82,24 @@ class PhaseTimer:
 
 
 class Trainer:
-    """Owns every part of one run and steps through its iterations."""
+    """Owns every part of one run and steps through its iterations.
+
+    Building it makes the environments, the buffer, SAC and (for a method with a
+    teacher) the reward model, the preference dataset and the teacher, and opens
+    the run log; with ``resume`` it then restores the newest complete checkpoint.
+    :meth:`run` runs the remaining iterations; :func:`train` adds the run
+    directory's lock and overwrite rules and is what callers normally use.
+
+    Args:
+        cfg: the run's configuration (validated here).
+        run_dir: the run directory (created; its files are listed in docs/architecture.md).
+        resume: continue from the newest complete checkpoint in ``run_dir``.
+
+    Raises:
+        ConfigError: ``cfg`` does not validate, or a part rejects it (a device that is
+            unavailable, a teacher that cannot start).
+        RunDirError: ``resume`` and ``run_dir`` holds no complete checkpoint.
+    """
 
     def __init__(self, cfg: TrainConfig, run_dir: Path, resume: bool = False):
         self.cfg = validate(cfg)
@@ -318,6 +335,11 @@ class Trainer:
     # ------------------------------------------------------------------ SAC
 
     def sac_updates(self, warmup: bool) -> dict[str, float]:
+        """The iteration's SAC updates, on the state-entropy reward (``warmup``) or the run's reward.
+
+        Returns:
+            :meth:`SAC.metrics` over these updates; empty while the buffer holds less than a batch.
+        """
         cfg = self.cfg
         n_updates = int(round(cfg.loop.steps_per_iteration * cfg.sac.updates_per_step))
         if self.buffer.size < cfg.sac.batch_size:
@@ -338,6 +360,7 @@ class Trainer:
     # ------------------------------------------------------------------ evaluation, checkpoints
 
     def run_eval(self, record_video: bool) -> EvalResult:
+        """Evaluate the deterministic policy, log the row to ``eval.csv`` and maybe write a video."""
         with self.timer("eval"):
             result = evaluate(
                 self.eval_env,
@@ -353,6 +376,7 @@ class Trainer:
         return result
 
     def state_dict(self) -> dict[str, Any]:
+        """Everything a resumed run needs but the preference dataset (saved beside it) and the config."""
         state = {
             "iteration": self.iteration,
             "env_step": self.env_step,
@@ -408,6 +432,7 @@ class Trainer:
             self.dataset = PreferenceDataset().load(ckpt / "dataset")
 
     def save(self) -> None:
+        """Write a checkpoint of the current iteration (see :mod:`rankrl.checkpoint`)."""
         with self.timer("checkpoint"):
             writer = (lambda d: self.dataset.save(d / "dataset")) if self.dataset is not None else None
             save_checkpoint(self.run_dir, self.iteration, self.state_dict(), writer)
@@ -415,7 +440,11 @@ class Trainer:
     # ------------------------------------------------------------------ the loop
 
     def step_iteration(self) -> dict[str, Any]:
-        """Run iteration ``self.iteration`` and return its metrics line."""
+        """Run iteration ``self.iteration``, log it, and checkpoint when one is due.
+
+        Returns:
+            The iteration's line of ``metrics.jsonl``.
+        """
         cfg = self.cfg
         warm = self.iteration < cfg.loop.warmup_iterations
         start = time.perf_counter()
@@ -452,6 +481,7 @@ class Trainer:
         return line
 
     def summary(self) -> dict[str, Any]:
+        """The run's ``summary.json``: final evaluation, teacher counters, label quality, timings."""
         counters = self.teacher.counters() if self.teacher is not None else {}
         ev = self.last_eval
         return {
@@ -484,6 +514,14 @@ class Trainer:
         }
 
     def run(self, progress_bar: Optional[bool] = None) -> dict[str, Any]:
+        """Run the remaining iterations, write ``summary.json`` and close every part.
+
+        Args:
+            progress_bar: show the live progress bar (default: ``cfg.log.progress_bar``).
+
+        Returns:
+            The summary (see :meth:`summary`).
+        """
         show = self.cfg.log.progress_bar if progress_bar is None else progress_bar
         try:
             with TrainProgress(self.n_iterations, self.cfg.loop.total_steps, enabled=show) as bar:
@@ -510,6 +548,7 @@ class Trainer:
         return {"requests": c["teacher_requests"], "cost": c["estimated_cost"]}
 
     def close(self) -> None:
+        """Close the run log, the teacher and the environments (:meth:`run` does it at the end)."""
         self.log.close()
         if self.teacher is not None:
             self.teacher.close()
@@ -524,7 +563,7 @@ def train(
     progress_bar: Optional[bool] = None,
     overwrite: bool = False,
 ) -> dict[str, Any]:
-    """Run (or resume) one training run; returns its summary (also written to ``summary.json``).
+    """Run (or resume) one training run.
 
     Args:
         cfg: the run's configuration (validated here).
@@ -534,7 +573,11 @@ def train(
         overwrite: a fresh run in a directory that holds another run moves that run aside
             (to ``<dir>.old-<time>``) instead of refusing.
 
+    Returns:
+        The run's summary, also written to ``summary.json`` (see :meth:`Trainer.summary`).
+
     Raises:
+        ConfigError: ``cfg`` does not validate.
         RunDirError: the directory holds another run, is in use by another process, cannot
             be written, or (resume) has no complete checkpoint.
     """

@@ -9,7 +9,7 @@ from PIL import Image
 from rankrl.config import ConfigError, EnvConfig
 from rankrl.envs import make_env
 from rankrl.cli.preview import register_cli
-from rankrl.envs.preview import preview, scripted_shots, task_gallery
+from rankrl.envs.preview import preview, reset_shots, scripted_shots, task_gallery
 
 
 def _read(path):
@@ -75,3 +75,29 @@ def test_task_gallery(tmp_path):
     image = _read(out)
     assert image.shape[1] == 2 * 150 and image.shape[0] > 2 * 48
 
+
+@pytest.mark.parametrize("mode, identical", [("fixed", True), ("random", False)])
+def test_reset_shots_show_the_init_states_mode(mode, identical):
+    env = make_env("drawer-open", 0, EnvConfig(image_size=32, init_states=mode))
+    try:
+        shots = reset_shots(env, resets=3, seed=0)
+    finally:
+        env.close()
+    assert [s.label for s in shots] == ["reset 0", "reset 1", "reset 2"]
+    same = [np.array_equal(shots[0].frame, s.frame) for s in shots[1:]]
+    assert all(same) if identical else not any(same)
+
+
+def test_preview_cli_init_states(tmp_path):
+    parser = argparse.ArgumentParser()
+    register_cli(parser.add_subparsers(dest="command"))
+    out = tmp_path / "starts.png"
+    args = parser.parse_args(
+        ["preview", "--task", "drawer-open", "--out", str(out), "--image-size", "32", "--init-states", "mt1", "--resets", "5"]
+    )
+    assert args.func(args) == 0
+    image = _read(out)
+    assert image.shape[1] == 4 * 150  # four panels to a row, two rows
+    cartpole = parser.parse_args(["preview", "--task", "cartpole", "--out", str(out), "--init-states", "fixed"])
+    with pytest.raises(ConfigError, match="init_states"):
+        cartpole.func(cartpole)

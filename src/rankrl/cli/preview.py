@@ -1,6 +1,7 @@
 """``rankrl preview``: write a strip of frames from a scripted episode, to check the camera.
 
-The frames come from :mod:`rankrl.envs.preview`.
+With ``--init-states MODE`` it shows instead the first frames of several resets under
+that initial-state mode.  The pictures come from :mod:`rankrl.envs.preview`.
 """
 
 from __future__ import annotations
@@ -9,8 +10,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from rankrl.config import ROBOT_VISIBILITY, ROTATIONS, ConfigError, EnvConfig
-from rankrl.envs.preview import preview
+from rankrl.config import INIT_STATES, ROBOT_VISIBILITY, ROTATIONS, ConfigError, EnvConfig
+from rankrl.envs.preview import init_states_preview, preview
 from rankrl.envs.tasks import resolve_task
 
 
@@ -33,14 +34,24 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--camera", default=defaults.camera, help="'task' (object-focused) or a Meta-World camera name")
     p.add_argument("--rotation", type=int, choices=ROTATIONS, default=defaults.rotation,
                    help="degrees applied to XML cameras whose up-vector points down (default: 180)")  # fmt: skip
+    p.add_argument(
+        "--init-states",
+        choices=INIT_STATES,
+        default=None,
+        metavar="MODE",
+        help=f"instead of an episode, show the first frames of several resets under this mode ({', '.join(INIT_STATES)})",
+    )
+    p.add_argument("--resets", type=int, default=8, help="with --init-states: how many resets (default: 8)")
     p.set_defaults(func=cmd_preview)
     return p
 
 
 def cmd_preview(args: argparse.Namespace) -> int:
-    """``rankrl preview``: validate the flags, write the strip, print where it went."""
+    """``rankrl preview``: validate the flags, write the picture, print where it went."""
     if args.image_size < 16:
         raise ConfigError("env.image_size", args.image_size, "an integer >= 16")
+    if args.resets < 1:
+        raise ConfigError("--resets", args.resets, "an integer >= 1")
     cfg = EnvConfig(
         task=resolve_task(args.task),
         image_size=args.image_size,
@@ -48,6 +59,9 @@ def cmd_preview(args: argparse.Namespace) -> int:
         rotation=args.rotation,
         robot=args.robot,
     )
-    out = preview(cfg.task, args.out, seed=args.seed, config=cfg)
+    if args.init_states is not None:
+        out = init_states_preview(cfg.task, args.out, args.init_states, args.resets, seed=args.seed, config=cfg)
+    else:
+        out = preview(cfg.task, args.out, seed=args.seed, config=cfg)
     print(f"wrote {out}")
     return 0

@@ -13,6 +13,10 @@ are deterministic, which the replay checks).  The strip shows four frames:
 * **end**: the last step of the episode.
 
 Each frame is captioned with its step and ground-truth progress.
+
+:func:`init_states_preview` shows instead the first frames of a few resets
+under one ``env.init_states`` mode (``rankrl preview --init-states MODE``), to
+see where the episodes start.
 """
 
 from __future__ import annotations
@@ -102,16 +106,22 @@ def _panel(frame: np.ndarray, lines: Sequence[str], width: int, font_size: int) 
     return panel
 
 
-def _strip(panels: Sequence[Image.Image], title: str, font_size: int) -> Image.Image:
+def _grid(panels: Sequence[Image.Image], title: str, font_size: int, columns: Optional[int] = None) -> Image.Image:
+    """Panels in rows of ``columns`` (default: one row) under a title line."""
+    columns = columns or len(panels)
+    rows = [panels[i : i + columns] for i in range(0, len(panels), columns)]
     title_h = font_size + 10
-    width = sum(p.width for p in panels)
-    height = max(p.height for p in panels) + title_h
-    out = Image.new("RGB", (width, height), _BACKGROUND)
+    row_h = [max(p.height for p in row) for row in rows]
+    width = max(sum(p.width for p in row) for row in rows)
+    out = Image.new("RGB", (width, title_h + sum(row_h)), _BACKGROUND)
     ImageDraw.Draw(out).text((6, 4), title, fill=_TEXT, font=_font(font_size))
-    x = 0
-    for p in panels:
-        out.paste(p, (x, title_h))
-        x += p.width
+    y = title_h
+    for row, h in zip(rows, row_h):
+        x = 0
+        for p in row:
+            out.paste(p, (x, y))
+            x += p.width
+        y += h
     return out
 
 
@@ -137,7 +147,7 @@ def preview(task: str, out_png: str | Path, seed: int = 0, config: Optional[EnvC
         title += f"  camera {cfg.camera}  robot {cfg.robot}"
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
-    _strip(panels, title, font_size).save(out)
+    _grid(panels, title, font_size).save(out)
     return out
 
 
@@ -181,4 +191,64 @@ def task_gallery(
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
     out_image.save(out)
+    return out
+
+
+def reset_shots(env: Any, resets: int, seed: int) -> list[Shot]:
+    """The first frame of ``resets`` episodes of ``env``, reset with seeds ``seed, seed + 1, ...``.
+
+    Args:
+        env: a :class:`~rankrl.envs.base.RankEnv`.
+        resets: how many episodes to start.
+        seed: the first reset's seed.
+
+    Returns:
+        One shot per reset (step 0), labelled ``reset <i>``.
+    """
+    shots = []
+    for i in range(resets):
+        _, info = env.reset(seed=seed + i)
+        shots.append(Shot(f"reset {i}", 0, float(info["progress"]), env.render_frame()))
+    return shots
+
+
+def init_states_preview(
+    task: str,
+    out_png: str | Path,
+    mode: str,
+    resets: int = 8,
+    seed: int = 0,
+    config: Optional[EnvConfig] = None,
+) -> Path:
+    """Write a grid of the first frames of ``resets`` episodes of ``task`` under one initial-state mode.
+
+    Args:
+        task: a short or full Meta-World name, or ``cartpole``.
+        out_png: the PNG file to write (its directory is created).
+        mode: ``env.init_states``: ``random``, ``mt1`` or ``fixed``.
+        resets: how many episodes to start (four to a row).
+        seed: the environment's seed and the first reset's.
+        config: the camera, frame size and robot visibility (``init_states`` is set to ``mode``).
+
+    Returns:
+        The path written.
+
+    Raises:
+        ConfigError: ``task`` names no task, or ``mode`` is not an initial-state mode of it
+            (CartPole has only ``random``).
+    """
+    from rankrl.envs import make_env
+
+    cfg = dataclasses.replace(config if config is not None else EnvConfig(), task=resolve_task(task), init_states=mode)
+    env = make_env(cfg.task, seed, cfg)
+    try:
+        shots = reset_shots(env, resets, seed)
+    finally:
+        env.close()
+    width = max(shots[0].frame.shape[1], _MIN_PANEL)
+    font_size = max(11, min(18, width // 14))
+    panels = [_panel(s.frame, [s.label, f"progress {s.progress:.2f}"], width, font_size) for s in shots]
+    out = Path(out_png)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _grid(panels, f"{cfg.task}  init states {mode}  seed {seed}", font_size, columns=4).save(out)
     return out

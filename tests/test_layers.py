@@ -182,12 +182,18 @@ def test_no_import_cycles(imports: list[Import]) -> None:
         )
 
 
-def test_no_module_imports_a_higher_layer(imports: list[Import], layers: list[list[str]]) -> None:
+def upward_imports(imports: list[Import], layers: list[list[str]]) -> list[str]:
+    """Each import of a module in a higher layer than the importer's, with both layers."""
     upward = []
     for edge in imports:
         own, other = layer_of(edge.importer, layers), layer_of(edge.imported, layers)
         if own is not None and other is not None and other > own:
             upward.append(f"{edge} (layer {other + 1} {layers[other]} from layer {own + 1} {layers[own]})")
+    return upward
+
+
+def test_no_module_imports_a_higher_layer(imports: list[Import], layers: list[list[str]]) -> None:
+    upward = upward_imports(imports, layers)
     if upward:
         pytest.fail("imports of a higher layer (docs/architecture.md, Layers):\n  " + "\n  ".join(upward), pytrace=False)
 
@@ -196,5 +202,7 @@ def test_the_checks_catch_a_cycle_and_an_upward_import(layers: list[list[str]]) 
     here = Path(__file__)
     edges = [Import("rankrl.a", "rankrl.b", here, 1), Import("rankrl.b", "rankrl.a", here, 2)]
     assert [len(cycle) for cycle in find_cycles(edges)] == [2]
-    assert layer_of("rankrl.cli.label", layers) > layer_of("rankrl.envs.tasks", layers)
-    assert layer_of("rankrl", layers) == 0
+    up, down = Import("rankrl.envs.tasks", "rankrl.cli.label", here, 3), Import("rankrl.cli", "rankrl.envs", here, 4)
+    assert len(upward_imports([up, down], layers)) == 1
+    assert f"{here.relative_to(ROOT)}:3 imports rankrl.cli.label" in upward_imports([up], layers)[0]
+    assert layer_of("rankrl", layers) == 0 and layer_of("rankrl.nowhere", layers) is None

@@ -98,7 +98,7 @@ def run_all(quick: bool, only: Optional[list[str]] = None, out: Optional[Path] =
     names = only or list(BENCHMARKS)
     unknown = [n for n in names if n not in BENCHMARKS]
     if unknown:
-        from rankrl.config import ConfigError
+        from rankrl.errors import ConfigError
 
         raise ConfigError("--only", unknown, f"names from {list(BENCHMARKS)}")
     results: dict[str, dict[str, Any]] = {}

@@ -14,12 +14,11 @@ from rankrl.config import (  # noqa: E402
     METHODS,
     PRESETS,
     TEACHER_KINDS,
-    ConfigError,
     TrainConfig,
     get_preset,
-    parse_error_line,
     validate,
 )
+from rankrl.errors import ConfigError, parse_error_line  # noqa: E402
 
 TRAIN_EPILOG = """\
 Every configuration field can be set with a dotted flag after the shortcuts, for example

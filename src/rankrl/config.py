@@ -19,7 +19,10 @@ import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Optional
+from typing import Any, Optional
+
+from rankrl.errors import ConfigError, parse_error_line  # noqa: F401 (re-exported for older imports)
+from rankrl.task_names import resolve_task
 
 METHODS = ("pl", "bt-kwise", "bt-pairwise", "rl-vlm-f", "oracle")
 TEACHER_KINDS = ("sim", "openai", "human")
@@ -36,26 +39,6 @@ INFERENCE_PRECISIONS = ("float32", "bfloat16")
 ROTATIONS = (0, 90, 180, 270)
 IMAGE_DETAILS = ("original", "high", "low", "auto")
 REASONING_EFFORTS = ("none", "minimal", "low", "medium", "high")
-
-
-class ConfigError(ValueError):
-    """A configuration value is invalid.  The message names the field, the value and the valid choices."""
-
-    def __init__(self, field_name: str, value: Any, expected: str):
-        self.field_name = field_name
-        self.value = value
-        self.expected = expected
-        super().__init__(f"invalid value for {field_name}: {value!r} (expected {expected})")
-
-
-def parse_error_line(err: Exception) -> str:
-    """A JSON or YAML parse error in one line: what went wrong and where."""
-    mark = getattr(err, "problem_mark", None)  # PyYAML's message spans several lines
-    if mark is not None:
-        return f"{getattr(err, 'problem', None) or 'invalid YAML'} at line {mark.line + 1}, column {mark.column + 1}"
-    if isinstance(err, json.JSONDecodeError):
-        return f"{err.msg} at line {err.lineno}, column {err.colno}"
-    return str(err).splitlines()[0] if str(err) else type(err).__name__
 
 
 @dataclass
@@ -396,8 +379,6 @@ def _fraction(name: str, value: Any, *, open_right: bool = True) -> None:
 
 def validate(cfg: TrainConfig) -> TrainConfig:
     """Check every field; raise :class:`ConfigError` naming the first bad one.  Returns ``cfg``."""
-    from rankrl.envs.tasks import resolve_task  # lazy: keeps config import light
-
     _choice("preset", cfg.preset, tuple(PRESETS) + ("custom",))
     e = cfg.env
     e.task = resolve_task(e.task)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import torch
 
-from rankrl.config import DEVICES, ConfigError
+from rankrl.config import DEVICES
+from rankrl.errors import ConfigError
 
 
 def resolve_device(name: str | torch.device, field: str = "device") -> torch.device:

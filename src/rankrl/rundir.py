@@ -27,7 +27,8 @@ import time
 from pathlib import Path
 from typing import Any, Literal, Optional
 
-from rankrl.config import ConfigError, TrainConfig, validate
+from rankrl.config import TrainConfig, validate
+from rankrl.errors import ConfigError
 
 RunState = Literal["new", "resumable", "finished"]
 

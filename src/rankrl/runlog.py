@@ -84,7 +84,7 @@ class RunLog:
             try:
                 import wandb
             except ImportError as err:
-                from rankrl.config import ConfigError
+                from rankrl.errors import ConfigError
 
                 raise ConfigError("log.wandb", True, "the wandb package: pip install 'rankrl[wandb]'") from err
 

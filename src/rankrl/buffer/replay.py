@@ -34,8 +34,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from rankrl.config import ConfigError
 from rankrl.devices import resolve_device, to_device_async
+from rankrl.errors import ConfigError
 
 if TYPE_CHECKING:  # frames.py is another part; the buffer only calls FrameStore.put
     from rankrl.buffer.frames import FrameStore

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Optional
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering unless the user chose a backend
 
-from rankrl.envs.tasks import list_tasks, resolve_task
+from rankrl.task_names import list_tasks, resolve_task
 
 if TYPE_CHECKING:
     from rankrl.config import EnvConfig

@@ -82,7 +82,7 @@ class CartPoleEnv(RankEnv):
     def __init__(self, seed: int, config: Optional[EnvConfig] = None):
         cfg = config if config is not None else EnvConfig(task="cartpole")
         if cfg.init_states != "random":
-            from rankrl.config import ConfigError
+            from rankrl.errors import ConfigError
 
             raise ConfigError("env.init_states", cfg.init_states, "'random' for cartpole (mt1 and fixed are Meta-World modes)")
         self.config = cfg

@@ -16,7 +16,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from rankrl.config import ConfigError, EnvConfig
+from rankrl.config import EnvConfig
+from rankrl.errors import ConfigError
 
 POLICIES = ("scripted", "noisy", "random")
 

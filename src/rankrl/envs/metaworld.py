@@ -35,16 +35,15 @@ import numpy as np
 from rankrl.config import EnvConfig
 from rankrl.envs.tasks import (
     CAMERA_PRESETS,
-    CARTPOLE,
     FIXED_STARTS,
     GOAL_MARKER_TASKS,
     FixedStart,
     FreeCamera,
     generic_camera,
     make_progress,
-    resolve_task,
 )
-from rankrl.envs.tasks import short_name as _short_name
+from rankrl.task_names import CARTPOLE, resolve_task
+from rankrl.task_names import short_name as _short_name
 
 _CAMERA_SEED = 12345
 _CAMERA_RESETS = 4
@@ -135,7 +134,7 @@ def fixed_start(task: str, env: Any, position: Optional[tuple] = None, hand: Opt
     Raises:
         ConfigError: ``position`` does not have the length of the task's reset vector.
     """
-    from rankrl.config import ConfigError
+    from rankrl.errors import ConfigError
 
     space = env._random_reset_space
     default = FIXED_STARTS.get(_short_name(task)) or FixedStart(tuple(float(v) for v in (space.low + space.high) / 2))
@@ -158,15 +157,16 @@ class MetaWorldEnv(RankEnv):
     """Meta-World's dense rewards lie in [0, 10]."""
 
     def __init__(self, task: str, seed: int, config: Optional[EnvConfig] = None, pool_seed: Optional[int] = None):
-        """``pool_seed`` seeds the ``mt1`` position pool (default ``seed``); give a run's training
-        and evaluation envs the same pool seed so that they share the 50 positions."""
+        """``task`` is a full name (:func:`make_env` resolves it).  ``pool_seed`` seeds the ``mt1``
+        position pool (default ``seed``); give a run's training and evaluation envs the same pool
+        seed so that they share the 50 positions."""
         from metaworld.env_dict import ALL_V3_ENVIRONMENTS
 
         from rankrl.envs.render import FrameRenderer, camera_id, camera_up_points_down, set_robot_visibility
 
         cfg = config if config is not None else EnvConfig(task=task)
         self.config = cfg
-        self.task = resolve_task(task)
+        self.task = task
         if self.task == CARTPOLE:
             raise ValueError("MetaWorldEnv is for Meta-World tasks; make_env('cartpole', ...) builds CartPole")
         self.short_name = _short_name(self.task)
@@ -221,7 +221,8 @@ class MetaWorldEnv(RankEnv):
             self._pool = mt1_positions(self.task, seed if pool_seed is None else pool_seed)
             env._freeze_rand_vec = True
         elif cfg.init_states != "random":
-            from rankrl.config import INIT_STATES, ConfigError
+            from rankrl.config import INIT_STATES
+            from rankrl.errors import ConfigError
 
             raise ConfigError("env.init_states", cfg.init_states, f"one of {list(INIT_STATES)}")
         self._progress_fn = make_progress(self.task)

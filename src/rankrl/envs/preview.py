@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional, Sequence
@@ -27,8 +26,9 @@ from typing import Any, Optional, Sequence
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from rankrl.config import ROBOT_VISIBILITY, ROTATIONS, ConfigError, EnvConfig
-from rankrl.envs.tasks import PAPER_TASKS, resolve_task, short_name
+from rankrl.config import ROBOT_VISIBILITY, ROTATIONS, EnvConfig
+from rankrl.errors import ConfigError
+from rankrl.task_names import PAPER_TASKS, short_name
 
 _BACKGROUND = (255, 255, 255)
 _TEXT = (20, 20, 20)
@@ -121,8 +121,8 @@ def preview(task: str, out_png: str | Path, seed: int = 0, config: Optional[EnvC
     from rankrl.envs import make_env
 
     cfg = copy.deepcopy(config) if config is not None else EnvConfig()
-    cfg.task = resolve_task(task)
-    env = make_env(cfg.task, seed, cfg)
+    env = make_env(task, seed, cfg)
+    cfg.task = env.task
     try:
         shots = scripted_shots(env, seed)
     finally:
@@ -134,7 +134,7 @@ def preview(task: str, out_png: str | Path, seed: int = 0, config: Optional[EnvC
         _panel(s.frame, [s.label, f"step {s.step}", f"progress {s.progress:.2f}"], width, font_size) for s in shots
     ]
     title = f"{cfg.task}  seed {seed}"
-    if short_name(cfg.task) != "cartpole":
+    if env.short_name != "cartpole":
         title += f"  camera {cfg.camera}  robot {cfg.robot}"
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -154,8 +154,7 @@ def task_gallery(
     base = copy.deepcopy(config) if config is not None else EnvConfig()
     columns: list[list[Shot]] = []
     for task in tasks:
-        cfg = dataclasses.replace(base, task=resolve_task(task))
-        env = make_env(cfg.task, seed, cfg)
+        env = make_env(task, seed, base)
         try:
             columns.append(scripted_shots(env, seed, labels=("start", "success")))
         finally:
@@ -216,7 +215,7 @@ def cmd_preview(args: argparse.Namespace) -> int:
     if args.image_size < 16:
         raise ConfigError("env.image_size", args.image_size, "an integer >= 16")
     cfg = EnvConfig(
-        task=resolve_task(args.task),
+        task=args.task,
         image_size=args.image_size,
         camera=args.camera,
         rotation=args.rotation,

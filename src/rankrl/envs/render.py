@@ -32,8 +32,8 @@ if _GL_BACKEND in ("egl", "osmesa"):
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rankrl.config import ConfigError  # noqa: E402
 from rankrl.envs.tasks import FreeCamera  # noqa: E402
+from rankrl.errors import ConfigError  # noqa: E402
 
 ROBOT_ALPHA = {"transparent": 0.0, "fingertips": 0.0, "ghost": 0.25, "visible": None}
 """Geom alpha of the robot per visibility mode (``None``: the model's own colours)."""

@@ -1,8 +1,8 @@
-"""Task names, camera presets and ground-truth progress signals.
+"""Camera presets, fixed starts and ground-truth progress signals of the tasks.
 
-This module is deliberately light (no MuJoCo or Meta-World import) because
-configuration validation calls :func:`resolve_task`.  The progress functions
-receive the raw Meta-World environment and read its ``model``/``data``.
+The task names themselves live in :mod:`rankrl.task_names` (re-exported here).
+This module imports no MuJoCo or Meta-World: the progress functions receive the
+raw Meta-World environment and read its ``model``/``data``.
 
 Progress is the ground truth the simulated teacher ranks by and the label
 audit compares against.  It is always a float in [0, 1]:
@@ -25,58 +25,14 @@ The nominal joint ranges are exceeded in practice, so every value is clipped.
 from __future__ import annotations
 
 import abc
-
 import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 
-from rankrl.config import ConfigError
-
-# The 50 Meta-World v3 tasks in metaworld 3.1.1's order (tests check this against metaworld.env_dict).
-TASKS: tuple[str, ...] = (
-    "assembly", "basketball", "bin-picking", "box-close", "button-press-topdown",
-    "button-press-topdown-wall", "button-press", "button-press-wall", "coffee-button", "coffee-pull",
-    "coffee-push", "dial-turn", "disassemble", "door-close", "door-lock",
-    "door-open", "door-unlock", "hand-insert", "drawer-close", "drawer-open",
-    "faucet-open", "faucet-close", "hammer", "handle-press-side", "handle-press",
-    "handle-pull-side", "handle-pull", "lever-pull", "pick-place-wall", "pick-out-of-hole",
-    "pick-place", "plate-slide", "plate-slide-side", "plate-slide-back", "plate-slide-back-side",
-    "peg-insert-side", "peg-unplug-side", "soccer", "stick-push", "stick-pull",
-    "push", "push-wall", "push-back", "reach", "reach-wall",
-    "shelf-place", "sweep-into", "sweep", "window-open", "window-close",
-)  # fmt: skip
-CARTPOLE = "cartpole"
-PAPER_TASKS: tuple[str, ...] = ("drawer-open", "door-close", "button-press")
-
-
-def list_tasks() -> list[str]:
-    """The 50 short Meta-World names, then ``"cartpole"``."""
-    return [*TASKS, CARTPOLE]
-
-
-def resolve_task(name: str) -> str:
-    """Map a short (``drawer-open``) or full (``drawer-open-v3``) name to the full name.
-
-    ``"cartpole"`` maps to itself.  Anything else raises :class:`ConfigError`
-    listing the valid short names.
-    """
-    if isinstance(name, str):
-        key = name.strip().lower()
-        if key == CARTPOLE:
-            return CARTPOLE
-        short = key.removesuffix("-v3")
-        if short in TASKS:
-            return f"{short}-v3"
-    raise ConfigError("env.task", name, f"one of {list_tasks()} (optionally with the suffix -v3)")
-
-
-def short_name(task: str) -> str:
-    """``drawer-open-v3`` -> ``drawer-open``; ``cartpole`` -> ``cartpole``."""
-    full = resolve_task(task)
-    return full.removesuffix("-v3")
-
+# The names moved to rankrl.task_names; the re-exports keep `from rankrl.envs.tasks import ...` working.
+from rankrl.task_names import CARTPOLE, PAPER_TASKS, TASKS, list_tasks, resolve_task, short_name  # noqa: F401
 
 # --------------------------------------------------------------------------- cameras
 
@@ -96,7 +52,7 @@ class FreeCamera:
     elevation: float
 
 
-# Tuned by eye for the paper tasks (see /shared/notes/metaworld.md): the whole
+# Tuned by eye for the paper tasks (docs/environments.md, "Cameras"): the whole
 # drawer / door / button box stays in view from start to success at every seed.
 CAMERA_PRESETS: dict[str, FreeCamera] = {
     "drawer-open": FreeCamera((0.0, 0.72, 0.08), 0.75, 135.0, -30.0),

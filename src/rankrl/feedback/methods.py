@@ -18,7 +18,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from rankrl.config import METHODS, ConfigError
+from rankrl.config import METHODS
+from rankrl.errors import ConfigError
 from rankrl.teachers.base import Query, TeacherResult
 
 QUERY_KIND = {"pl": "rank", "bt-kwise": "rank", "bt-pairwise": "pair", "rl-vlm-f": "rlvlmf"}

@@ -25,7 +25,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from rankrl.config import SAMPLINGS, ConfigError
+from rankrl.config import SAMPLINGS
+from rankrl.errors import ConfigError
 
 ScoreFn = Callable[[np.ndarray], np.ndarray]
 """Maps buffer slots [N] to member scores [E, N] (the reward ensemble's raw outputs)."""

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 
 EPILOG = """\
 examples:

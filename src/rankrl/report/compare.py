@@ -16,7 +16,7 @@ from typing import Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.report.naming import config_label, ordered_tasks
 from rankrl.report.stats import holm, paired_ttest
 from rankrl.sweep.spec import LISTWISE, QUERYLESS, config_key, parse_config_key

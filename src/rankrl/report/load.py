@@ -17,7 +17,8 @@ from typing import Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from rankrl.config import METHODS, SAMPLINGS, ConfigError
+from rankrl.config import METHODS, SAMPLINGS
+from rankrl.errors import ConfigError
 from rankrl.sweep.spec import LISTWISE, QUERYLESS, config_key, short_task
 
 RESULT_COLUMNS = ["task", "method", "k", "m", "seed", "final_success"]

@@ -35,10 +35,10 @@ from torch import nn
 from rankrl.config import (
     NORMALIZATIONS,
     REWARD_INPUTS,
-    ConfigError,
     RewardConfig,
 )
 from rankrl.devices import resolve_device
+from rankrl.errors import ConfigError
 from rankrl.reward.dataset import PreferenceDataset
 from rankrl.reward.nets import RewardCNN, RewardMLP, images_to_tensor, states_to_tensor
 from rankrl.reward.trainer import (

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 
 # (out_channels, kernel, stride) of the paper's CNN; no padding.
 CNN_LAYERS: tuple[tuple[int, int, int], ...] = ((16, 5, 3), (32, 3, 2), (64, 3, 2), (128, 3, 2))

@@ -35,7 +35,8 @@ import torch
 from torch import nn
 
 from rankrl.buffer.frames import decode_jpegs
-from rankrl.config import ConfigError, RewardConfig
+from rankrl.config import RewardConfig
+from rankrl.errors import ConfigError
 from rankrl.reward.dataset import PreferenceDataset
 from rankrl.reward.losses import bradley_terry_nll, plackett_luce_nll, rank_break, strict_pairs
 

@@ -43,8 +43,9 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.nn.utils import clip_grad_norm_
 
-from rankrl.config import ConfigError, SACConfig
+from rankrl.config import SACConfig
 from rankrl.devices import resolve_device
+from rankrl.errors import ConfigError
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 METRIC_NAMES = (

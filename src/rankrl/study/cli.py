@@ -15,7 +15,7 @@ import shlex
 from pathlib import Path
 from typing import Any
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 
 EPILOG = """\
 examples:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.study.grid import Series, StudyGrid
 from rankrl.study.pool import get_pool, pool_summary
 from rankrl.study.progress import StudyProgress

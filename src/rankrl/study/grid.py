@@ -20,8 +20,9 @@ import math
 from dataclasses import dataclass
 from typing import Optional
 
-from rankrl.config import REWARD_INPUTS, ConfigError, TeacherConfig
+from rankrl.config import REWARD_INPUTS, TeacherConfig
 from rankrl.envs.tasks import PAPER_TASKS, list_tasks, resolve_task, short_name
+from rankrl.errors import ConfigError
 
 STUDY_METHODS = ("pl", "bt-kwise", "bt-pairwise")
 PAIRWISE = "bt-pairwise"

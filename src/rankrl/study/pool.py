@@ -29,9 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from rankrl.buffer.frames import encode_jpegs
-from rankrl.config import ConfigError, EnvConfig
+from rankrl.config import EnvConfig
 from rankrl.envs.episodes import POLICIES, EpisodePlan, run_episodes
 from rankrl.envs.tasks import short_name
+from rankrl.errors import ConfigError
 
 _FORMAT_VERSION = 1
 

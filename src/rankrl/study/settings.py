@@ -11,7 +11,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from rankrl.config import ConfigError, RewardConfig
+from rankrl.config import RewardConfig
+from rankrl.errors import ConfigError
 from rankrl.study.pool import PoolConfig
 from rankrl.teachers.pricing import estimate_request_tokens, load_prices, lookup
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 
 EPILOG = """\
 examples:

@@ -16,7 +16,7 @@ from typing import Literal, Optional
 from rich.console import Console
 from rich.table import Table
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.sweep import execute
 from rankrl.sweep.display import SweepProgress, print_summary
 from rankrl.sweep.estimate import RunEstimate, estimate_run

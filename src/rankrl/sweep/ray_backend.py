@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any, Optional
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.sweep.display import SweepProgress
 from rankrl.sweep.execute import LOG_FILE, Runner, RunOutcome, execute_run
 from rankrl.sweep.spec import Resources

@@ -27,13 +27,12 @@ from rankrl.config import (
     METHODS,
     PRESETS,
     SAMPLINGS,
-    ConfigError,
     TrainConfig,
     apply_overrides,
     get_preset,
-    parse_error_line,
     validate,
 )
+from rankrl.errors import ConfigError, parse_error_line
 
 LISTWISE = ("pl", "bt-kwise")
 """Methods that rank K frames per query (and so have a K axis)."""

@@ -7,7 +7,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-from rankrl.config import TEACHER_KINDS, ConfigError, TeacherConfig
+from rankrl.config import TEACHER_KINDS, TeacherConfig
+from rankrl.errors import ConfigError
 from rankrl.teachers.base import Query, Teacher, TeacherResult, summarize
 from rankrl.teachers.human import HumanTeacher
 from rankrl.teachers.simulated import SimulatedTeacher

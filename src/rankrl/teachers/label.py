@@ -29,13 +29,13 @@ from rankrl.config import (
     IMAGE_DETAILS,
     REASONING_EFFORTS,
     TEACHER_KINDS,
-    ConfigError,
     EnvConfig,
     TeacherConfig,
     TrainConfig,
     validate,
 )
 from rankrl.envs.episodes import FramePool, collect_frames
+from rankrl.errors import ConfigError
 
 QUERY_KINDS = ("rank", "pair", "rlvlmf")
 SAMPLINGS = ("uniform", "spread")

@@ -28,7 +28,7 @@ import math
 from pathlib import Path
 from typing import Any, Optional
 
-from rankrl.config import ConfigError, parse_error_line
+from rankrl.errors import ConfigError, parse_error_line
 
 log = logging.getLogger(__name__)
 

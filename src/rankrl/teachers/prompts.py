@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
-from rankrl.config import ConfigError, parse_error_line
+from rankrl.errors import ConfigError, parse_error_line
 
 PAPER_TASK_DESCRIPTIONS: dict[str, str] = {
     "drawer-open": (

@@ -36,7 +36,8 @@ from typing import Any, Optional
 
 import numpy as np
 
-from rankrl.config import ConfigError, TeacherConfig
+from rankrl.config import TeacherConfig
+from rankrl.errors import ConfigError
 from rankrl.teachers.audit import PROGRESS_TOL
 from rankrl.teachers.base import Query, Teacher, TeacherResult
 

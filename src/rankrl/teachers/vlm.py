@@ -37,7 +37,8 @@ from typing import Any, Callable, Optional
 import numpy as np
 import openai
 
-from rankrl.config import ConfigError, TeacherConfig
+from rankrl.config import TeacherConfig
+from rankrl.errors import ConfigError
 from rankrl.teachers.base import Query, Teacher, TeacherResult
 from rankrl.teachers.cache import ResponseCache, request_key
 from rankrl.teachers.parsing import looks_like_refusal, parse_preference, parse_ranking

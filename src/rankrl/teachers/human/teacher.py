@@ -23,7 +23,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Optional, TextIO
 
-from rankrl.config import ConfigError, TeacherConfig
+from rankrl.config import TeacherConfig
+from rankrl.errors import ConfigError
 from rankrl.teachers.base import Query, Teacher, TeacherResult
 from rankrl.teachers.cache import ResponseCache, request_key
 from rankrl.teachers.human.answers import Answer

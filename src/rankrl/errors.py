@@ -1,0 +1,29 @@
+"""The error type every layer raises for a bad setting, and its one-line parse messages.
+
+This module imports nothing from rankrl, so any module may import it.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid.  The message names the field, the value and the valid choices."""
+
+    def __init__(self, field_name: str, value: Any, expected: str):
+        self.field_name = field_name
+        self.value = value
+        self.expected = expected
+        super().__init__(f"invalid value for {field_name}: {value!r} (expected {expected})")
+
+
+def parse_error_line(err: Exception) -> str:
+    """A JSON or YAML parse error in one line: what went wrong and where."""
+    mark = getattr(err, "problem_mark", None)  # PyYAML's message spans several lines
+    if mark is not None:
+        return f"{getattr(err, 'problem', None) or 'invalid YAML'} at line {mark.line + 1}, column {mark.column + 1}"
+    if isinstance(err, json.JSONDecodeError):
+        return f"{err.msg} at line {err.lineno}, column {err.colno}"
+    return str(err).splitlines()[0] if str(err) else type(err).__name__

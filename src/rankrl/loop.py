@@ -44,6 +44,7 @@ from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau
 from rankrl.rl.entropy import StateEntropyReward, intrinsic_batch
 from rankrl.rl.sac import SAC
 from rankrl.runlog import RunLog
+from rankrl.task_names import short_name
 from rankrl.teachers import make_teacher
 from rankrl.teachers.base import summarize
 
@@ -55,7 +56,7 @@ EVAL_SEED_OFFSET = 1_000_003
 def default_run_dir(cfg: TrainConfig) -> Path:
     lp = cfg.loop
     k = f"-k{lp.k}" if feedback.QUERY_KIND.get(lp.method) == "rank" else ""
-    return Path("runs") / f"{cfg.env.task.removesuffix('-v3')}-{lp.method}{k}-m{lp.m}-s{lp.seed}"
+    return Path("runs") / f"{short_name(cfg.env.task)}-{lp.method}{k}-m{lp.m}-s{lp.seed}"
 
 
 class PhaseTimer:

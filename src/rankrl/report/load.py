@@ -19,7 +19,8 @@ import pandas as pd
 
 from rankrl.config import METHODS, SAMPLINGS
 from rankrl.errors import ConfigError
-from rankrl.sweep.spec import LISTWISE, QUERYLESS, config_key, short_task
+from rankrl.sweep.spec import LISTWISE, QUERYLESS, config_key
+from rankrl.task_names import short_name
 
 RESULT_COLUMNS = ["task", "method", "k", "m", "seed", "final_success"]
 """The final_success.csv format (``sampling`` may follow; default ``uniform``)."""
@@ -57,7 +58,7 @@ def normalise(frame: pd.DataFrame, where: str) -> pd.DataFrame:
     if "sampling" not in frame:
         frame["sampling"] = "uniform"
     frame["sampling"] = frame["sampling"].fillna("uniform").astype(str)
-    frame["task"] = frame["task"].astype(str).map(short_task)
+    frame["task"] = frame["task"].astype(str).map(short_name)
     frame["method"] = frame["method"].astype(str)
     for column, valid in (("method", METHODS), ("sampling", SAMPLINGS)):
         bad = sorted(set(frame[column]) - set(valid))

@@ -33,6 +33,7 @@ from rankrl.config import (
     validate,
 )
 from rankrl.errors import ConfigError, parse_error_line
+from rankrl.task_names import resolve_task, short_name
 
 LISTWISE = ("pl", "bt-kwise")
 """Methods that rank K frames per query (and so have a K axis)."""
@@ -45,11 +46,6 @@ METHOD_KEYS = ("method", "k", "m", "sampling")
 RESOURCE_KEYS = ("num_cpus", "num_gpus")
 AXIS_FIELDS = ("env.task", "loop.method", "loop.k", "loop.m", "loop.sampling", "loop.seed", "log.out")
 """Fields the grid owns; overrides may not set them."""
-
-
-def short_task(name: str) -> str:
-    """``drawer-open-v3`` -> ``drawer-open``; other names unchanged."""
-    return re.sub(r"-v\d+$", "", name)
 
 
 def config_key(method: str, k: Optional[int], m: Optional[int], sampling: str = "uniform") -> str:
@@ -183,17 +179,17 @@ def _choices(value: Any, where: str, valid: tuple[str, ...]) -> list[str]:
 
 
 def _tasks(value: Any, where: str) -> list[str]:
-    from rankrl.envs.tasks import resolve_task
-
+    """The short names of the listed tasks (run ids use them)."""
     items = _as_list(value, where)
+    names = []
     for i, item in enumerate(items):
         if not isinstance(item, str):
             raise ConfigError(f"{where}[{i}]", item, "a task name such as 'drawer-open'")
         try:
-            resolve_task(item)
+            names.append(short_name(resolve_task(item)))
         except ConfigError as err:
             raise ConfigError(f"{where}[{i}]", item, err.expected) from None
-    return [short_task(t) for t in items]
+    return names
 
 
 def _method_entries(value: Any, where: str, block: dict[str, Any]) -> list[tuple[str, list, list, list]]:

@@ -294,18 +294,17 @@ def func(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from rankrl.buffer.frames import encode_jpeg
-    from rankrl.envs import resolve_task
     from rankrl.teachers import Query, make_teacher
     from rankrl.teachers.audit import true_ranking
 
     console = Console()
     k = _validate(args)
-    task = resolve_task(args.task)
-    env_config = EnvConfig(task=task, image_size=args.image_size)
+    env_config = EnvConfig(task=args.task, image_size=args.image_size)
     if args.camera is not None:
         env_config.camera = args.camera
     tcfg = teacher_config_from_args(args)
     validate(TrainConfig(preset="custom", env=env_config, teacher=tcfg))
+    task = env_config.task  # validate resolved it
     out: Path = args.out
     t0 = time.perf_counter()
     pool = load_frames(args.frames_from, task) if args.frames_from is not None else None

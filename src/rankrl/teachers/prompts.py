@@ -24,12 +24,12 @@ A YAML or JSON file (``TeacherConfig.prompts_file``) overrides any of these::
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from rankrl.errors import ConfigError, parse_error_line
+from rankrl.task_names import short_name
 
 PAPER_TASK_DESCRIPTIONS: dict[str, str] = {
     "drawer-open": (
@@ -126,18 +126,13 @@ _MODIFIERS = {
 }
 
 
-def short_task_name(task: str) -> str:
-    """``drawer-open-v3`` -> ``drawer-open`` (names without a version are returned as they are)."""
-    return re.sub(r"-v\d+$", "", task.strip().lower())
-
-
 def derive_description(task: str) -> str:
     """A readable task description from a Meta-World style name.
 
     ``button-press-topdown-wall-v3`` -> "press the button from the top down with a wall in the way;
     prefer the image that shows more progress toward completing this".
     """
-    name = short_task_name(task)
+    name = short_name(task)
     if name in EXTRA_TASK_DESCRIPTIONS:
         return EXTRA_TASK_DESCRIPTIONS[name]
     words = [w for w in name.replace("_", "-").split("-") if w]
@@ -180,7 +175,7 @@ class PromptSet:
 
     def description(self, task: str) -> str:
         """The task description in the form that follows "The goal is to"."""
-        name = short_task_name(task)
+        name = short_name(task)
         text = self.tasks.get(name) or self.tasks.get(task) or derive_description(name)
         return goal_clause(text)
 
@@ -270,10 +265,10 @@ def load_prompts(
         user_tasks = data.get("tasks") or {}
         if not isinstance(user_tasks, dict) or not all(isinstance(v, str) for v in user_tasks.values()):
             raise ConfigError("teacher.prompts_file[tasks]", user_tasks, "a mapping of task name -> description")
-        tasks.update({short_task_name(name): text for name, text in user_tasks.items()})
+        tasks.update({short_name(name): text for name, text in user_tasks.items()})
         prompts = replace(prompts, tasks=tasks, **updates)
     if task_description is not None:
         if task is None:
             raise ValueError("task_description needs the task it describes")
-        prompts = replace(prompts, tasks={**prompts.tasks, short_task_name(task): task_description})
+        prompts = replace(prompts, tasks={**prompts.tasks, short_name(task): task_description})
     return prompts

@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any, Optional
 
 from rankrl.errors import ConfigError, parse_error_line  # noqa: F401 (re-exported for older imports)
+from rankrl.methods import METHODS
 from rankrl.task_names import resolve_task
 
-METHODS = ("pl", "bt-kwise", "bt-pairwise", "rl-vlm-f", "oracle")
 TEACHER_KINDS = ("sim", "openai", "human")
 SAMPLINGS = ("uniform", "state-diverse", "disagreement", "entropy")
 ROBOT_VISIBILITY = ("transparent", "fingertips", "ghost", "visible")

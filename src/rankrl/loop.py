@@ -39,8 +39,9 @@ from rankrl.devices import resolve_device
 from rankrl.envs import make_env
 from rankrl.envs.tasks import prompt_cue
 from rankrl.evaluation import EvalResult, evaluate, write_video
+from rankrl.methods import method_spec
 from rankrl.progress import TrainProgress
-from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau
+from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau, mode_for_method
 from rankrl.rl.entropy import StateEntropyReward, intrinsic_batch
 from rankrl.rl.sac import SAC
 from rankrl.runlog import RunLog
@@ -55,7 +56,7 @@ EVAL_SEED_OFFSET = 1_000_003
 
 def default_run_dir(cfg: TrainConfig) -> Path:
     lp = cfg.loop
-    k = f"-k{lp.k}" if feedback.QUERY_KIND.get(lp.method) == "rank" else ""
+    k = f"-k{lp.k}" if method_spec(lp.method).listwise else ""
     return Path("runs") / f"{short_name(cfg.env.task)}-{lp.method}{k}-m{lp.m}-s{lp.seed}"
 
 
@@ -290,7 +291,7 @@ class Trainer:
         metrics: dict[str, Any] = {}
         if new_labels or not self.reward_fitted:
             with self.timer("reward_train"):
-                metrics = self.reward_model.fit(self.dataset, mode=feedback.TRAIN_MODE[self.method])
+                metrics = self.reward_model.fit(self.dataset, mode=mode_for_method(self.method))
             self.reward_fitted = True
         with self.timer("relabel"):
             self.buffer.relabel(self._predict_slots, chunk=self.RELABEL_CHUNK)

@@ -1,8 +1,6 @@
 """Which frames to ask about (sampling) and how answers become labels (methods)."""
 
 from rankrl.feedback.methods import (
-    QUERY_KIND,
-    TRAIN_MODE,
     LabelStats,
     build_queries,
     calls_per_query,
@@ -13,8 +11,6 @@ from rankrl.feedback.methods import (
 from rankrl.feedback.sampling import sample_queries
 
 __all__ = [
-    "QUERY_KIND",
-    "TRAIN_MODE",
     "LabelStats",
     "build_queries",
     "calls_per_query",

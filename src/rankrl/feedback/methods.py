@@ -1,14 +1,7 @@
 """How teacher answers become labels, per feedback method (the paper's Algorithms 2 and 3).
 
-=============  ============  ==================  =========================================
-method         query kind    frames per query    stored as
-=============  ============  ==================  =========================================
-pl             rank          K                   full ranking, trained with Plackett-Luce
-bt-kwise       rank          K                   full ranking, rank-broken into C(K,2) BT pairs
-bt-pairwise    pair          2                   one pair, trained with Bradley-Terry
-rl-vlm-f       rlvlmf        2 (two calls)       one pair, trained with Bradley-Terry
-oracle         (none)        --                  no labels: SAC on the true reward
-=============  ============  ==================  =========================================
+The facts of each method (query kind, frames per query, teacher calls, loss)
+are the table in :mod:`rankrl.methods`; this module reads them there.
 """
 
 from __future__ import annotations
@@ -18,34 +11,22 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from rankrl.config import METHODS
-from rankrl.errors import ConfigError
+from rankrl.methods import method_spec
 from rankrl.teachers.base import Query, TeacherResult
-
-QUERY_KIND = {"pl": "rank", "bt-kwise": "rank", "bt-pairwise": "pair", "rl-vlm-f": "rlvlmf"}
-TRAIN_MODE = {"pl": "pl", "bt-kwise": "bt", "bt-pairwise": "bt", "rl-vlm-f": "bt"}
-
-
-def _check(method: str) -> None:
-    if method not in METHODS:
-        raise ConfigError("loop.method", method, f"one of {list(METHODS)}")
 
 
 def uses_teacher(method: str) -> bool:
-    _check(method)
-    return method != "oracle"
+    return method_spec(method).uses_teacher
 
 
 def group_size(method: str, k: int) -> int:
-    """Frames per query: K for the listwise methods, 2 for the pairwise ones."""
-    _check(method)
-    return k if QUERY_KIND.get(method) == "rank" else 2
+    """Frames per query: K for the listwise methods, 2 for the pairwise ones (0 for oracle)."""
+    return method_spec(method).frames(k)
 
 
 def calls_per_query(method: str) -> int:
     """Teacher calls one query costs: RL-VLM-F spends an analysis call and a label call."""
-    _check(method)
-    return {"oracle": 0, "rl-vlm-f": 2}.get(method, 1)
+    return method_spec(method).calls_per_label
 
 
 def build_queries(
@@ -63,7 +44,7 @@ def build_queries(
     for the simulated teacher and the audit: task progress, and the prompt's
     tie-break cue (:func:`rankrl.envs.tasks.prompt_cue`).
     """
-    kind = QUERY_KIND[method]
+    kind = method_spec(method).query_kind
     queries = []
     for q, uids in enumerate(uid_groups):
         queries.append(
@@ -106,6 +87,7 @@ def store_labels(
     after the replay buffer overwrites the frames.
     """
     stats = LabelStats()
+    listwise = method_spec(method).listwise
     for query, result in zip(queries, results):
         if result.discarded:
             stats.discarded += 1
@@ -113,7 +95,7 @@ def store_labels(
         if result.abstained or result.ranking is None:
             stats.abstained += 1
             continue
-        if QUERY_KIND[method] == "rank":
+        if listwise:
             dataset.add_ranking(
                 query.uids, list(result.ranking), teacher_name, iteration, inputs(query.uids), tiers=result.tiers
             )

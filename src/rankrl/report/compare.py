@@ -17,9 +17,10 @@ import numpy as np
 import pandas as pd
 
 from rankrl.errors import ConfigError
+from rankrl.methods import LISTWISE, QUERYLESS
 from rankrl.report.naming import config_label, ordered_tasks
 from rankrl.report.stats import holm, paired_ttest
-from rankrl.sweep.spec import LISTWISE, QUERYLESS, config_key, parse_config_key
+from rankrl.sweep.spec import config_key, parse_config_key
 
 STATS_COLUMNS = ["task", "k", "comparison", "t", "df", "p", "p_holm"]
 """The stats.csv format; ``family``, ``n``, ``mean_a``, ``mean_b`` and ``mean_diff`` follow."""

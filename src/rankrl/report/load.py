@@ -19,7 +19,8 @@ import pandas as pd
 
 from rankrl.config import METHODS, SAMPLINGS
 from rankrl.errors import ConfigError
-from rankrl.sweep.spec import LISTWISE, QUERYLESS, config_key
+from rankrl.methods import LISTWISE, QUERYLESS
+from rankrl.sweep.spec import config_key
 from rankrl.task_names import short_name
 
 RESULT_COLUMNS = ["task", "method", "k", "m", "seed", "final_success"]

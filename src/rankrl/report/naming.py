@@ -6,16 +6,10 @@ from typing import Optional
 
 import pandas as pd
 
-from rankrl.sweep.spec import LISTWISE, QUERYLESS
+from rankrl.methods import LISTWISE, METHOD_SPECS, METHODS, QUERYLESS
 
-METHOD_NAMES = {
-    "pl": "PL",
-    "bt-kwise": "BT-Kwise",
-    "bt-pairwise": "BT-Pairwise",
-    "rl-vlm-f": "RL-VLM-F",
-    "oracle": "Oracle",
-}
-METHOD_ORDER = tuple(METHOD_NAMES)
+METHOD_NAMES = {method: spec.title for method, spec in METHOD_SPECS.items()}
+METHOD_ORDER = METHODS
 TASK_ORDER = ("drawer-open", "door-close", "button-press")
 """The paper's tasks first, in the paper's order; other tasks follow alphabetically."""
 

@@ -37,18 +37,20 @@ from torch import nn
 from rankrl.buffer.frames import decode_jpegs
 from rankrl.config import RewardConfig
 from rankrl.errors import ConfigError
+from rankrl.methods import METHOD_SPECS
 from rankrl.reward.dataset import PreferenceDataset
 from rankrl.reward.losses import bradley_terry_nll, plackett_luce_nll, rank_break, strict_pairs
 
 MODES = ("pl", "bt")
-_METHOD_MODES = {"pl": "pl", "bt-kwise": "bt", "bt-pairwise": "bt", "rl-vlm-f": "bt"}
 
 
 def mode_for_method(method: str) -> str:
     """The training mode of a feedback method: ``pl`` -> ``"pl"``; BT-Kwise, BT-Pairwise, RL-VLM-F -> ``"bt"``."""
-    if method not in _METHOD_MODES:
-        raise ConfigError("loop.method", method, f"one of {sorted(_METHOD_MODES)} (oracle trains no reward model)")
-    return _METHOD_MODES[method]
+    spec = METHOD_SPECS.get(method)
+    if spec is None or spec.train_mode is None:
+        trained = sorted(m for m, s in METHOD_SPECS.items() if s.train_mode is not None)
+        raise ConfigError("loop.method", method, f"one of {trained} (oracle trains no reward model)")
+    return spec.train_mode
 
 
 def kendall_tau(

@@ -21,7 +21,8 @@ from dataclasses import dataclass
 from typing import Any, Optional
 
 from rankrl.config import TrainConfig
-from rankrl.feedback import QUERY_KIND, calls_per_query, group_size
+from rankrl.feedback import calls_per_query, group_size
+from rankrl.methods import method_spec
 
 
 @dataclass
@@ -60,7 +61,7 @@ def estimate_run(cfg: TrainConfig, prices: Optional[dict[str, Any]] = None) -> R
     if prices is None:
         prices = pricing.load_prices(cfg.teacher.prices_file)
     per_in, per_out = pricing.estimate_request_tokens(
-        QUERY_KIND[method], group_size(method, cfg.loop.k), cfg.env.image_size, cfg.teacher.image_detail
+        method_spec(method).query_kind, group_size(method, cfg.loop.k), cfg.env.image_size, cfg.teacher.image_detail
     )
     model = cfg.teacher.model
     if pricing.lookup(model, prices) is None:

@@ -33,12 +33,8 @@ from rankrl.config import (
     validate,
 )
 from rankrl.errors import ConfigError, parse_error_line
+from rankrl.methods import LISTWISE, QUERYLESS
 from rankrl.task_names import resolve_task, short_name
-
-LISTWISE = ("pl", "bt-kwise")
-"""Methods that rank K frames per query (and so have a K axis)."""
-QUERYLESS = ("oracle",)
-"""Methods that never ask a teacher (no M, no sampling)."""
 
 TOP_KEYS = ("name", "description", "preset", "out", "overrides", "grid", "resources", "max_retries")
 GRID_KEYS = ("tasks", "methods", "k", "m", "sampling", "seeds")

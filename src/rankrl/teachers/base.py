@@ -17,9 +17,8 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Iterable, Optional
 
+from rankrl.methods import QUERY_KINDS
 from rankrl.teachers.audit import audit_ranking
-
-QUERY_KINDS = ("rank", "pair", "rlvlmf")
 
 # Reasons a result carries.  Abstentions are the teacher declining by design;
 # discards are failures (the paper's Algorithm 2 drops such queries).  "timeout" is both:

@@ -36,8 +36,8 @@ from rankrl.config import (
 )
 from rankrl.envs.episodes import FramePool, collect_frames
 from rankrl.errors import ConfigError
+from rankrl.methods import QUERY_KINDS, query_kind
 
-QUERY_KINDS = ("rank", "pair", "rlvlmf")
 SAMPLINGS = ("uniform", "spread")
 
 
@@ -194,7 +194,7 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    k = 2 if args.kind in ("pair", "rlvlmf") else args.k
+    k = query_kind(args.kind).frames(args.k)
     for name, value, low in (
         ("--k", k, 2),
         ("--n", args.n, 1),

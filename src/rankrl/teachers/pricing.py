@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from rankrl.errors import ConfigError, parse_error_line
+from rankrl.methods import query_kind
 
 log = logging.getLogger(__name__)
 
@@ -127,23 +128,27 @@ def _text_tokens(text: str) -> int:
     return math.ceil(len(text) / CHARS_PER_TOKEN)
 
 
-def estimate_request_tokens(kind: str, k: int, image_size: int, detail: str) -> tuple[int, int]:
-    """Estimated (input, output) tokens of one query of ``kind`` with ``k`` images, all its calls together.
+def call_tokens(kind: str, k: int, image_size: int, detail: str) -> list[tuple[int, int]]:
+    """Estimated (input, output) tokens of each teacher call of one query of ``kind`` with ``k`` images.
 
     The text part uses the paper's longest task description (button press), so
-    the estimate errs high; RL-VLM-F adds a text-only label call whose input
-    holds the ~300-token analysis.
+    the estimate errs high.  RL-VLM-F's analysis call is followed by a text-only
+    label call whose input holds the ~300-token analysis.
     """
     from rankrl.teachers.prompts import PromptSet
 
+    n = query_kind(kind).frames(k)
     prompts = PromptSet()
     per_image = image_tokens(image_size, detail) + IMAGE_LABEL_TOKENS
-    if kind in ("rank", "pair"):
-        n = k if kind == "rank" else 2
-        text = _text_tokens(prompts.rank_prompt("button-press")) + MESSAGE_OVERHEAD_TOKENS
-        return text + n * per_image, RANK_OUTPUT_BASE + RANK_OUTPUT_PER_IMAGE * n
     if kind == "rlvlmf":
         analysis = _text_tokens(" ".join(prompts.analysis_parts("button-press"))) + MESSAGE_OVERHEAD_TOKENS
         selection = _text_tokens(prompts.selection_prompt("")) + MESSAGE_OVERHEAD_TOKENS + ANALYSIS_OUTPUT_TOKENS
-        return analysis + 2 * per_image + selection, ANALYSIS_OUTPUT_TOKENS + LABEL_OUTPUT_TOKENS
-    raise ConfigError("query kind", kind, "one of ['rank', 'pair', 'rlvlmf']")
+        return [(analysis + n * per_image, ANALYSIS_OUTPUT_TOKENS), (selection, LABEL_OUTPUT_TOKENS)]
+    text = _text_tokens(prompts.rank_prompt("button-press")) + MESSAGE_OVERHEAD_TOKENS
+    return [(text + n * per_image, RANK_OUTPUT_BASE + RANK_OUTPUT_PER_IMAGE * n)]
+
+
+def estimate_request_tokens(kind: str, k: int, image_size: int, detail: str) -> tuple[int, int]:
+    """Estimated (input, output) tokens of one query of ``kind`` with ``k`` images, all its calls together."""
+    calls = call_tokens(kind, k, image_size, detail)
+    return sum(i for i, _ in calls), sum(o for _, o in calls)

@@ -38,6 +38,7 @@ import numpy as np
 
 from rankrl.config import TeacherConfig
 from rankrl.errors import ConfigError
+from rankrl.methods import query_kind
 from rankrl.teachers.audit import PROGRESS_TOL
 from rankrl.teachers.base import Query, Teacher, TeacherResult
 
@@ -126,7 +127,7 @@ class SimulatedTeacher(Teacher):
         start = time.perf_counter()
         if query.progress is None:
             raise ValueError(f"query {query.query_id}: the simulated teacher needs ground-truth progress")
-        calls = 2 if query.kind == "rlvlmf" else 1
+        calls = query_kind(query.kind).calls
         cap = self.config.max_requests
         if self._exhausted or (cap is not None and self._requests_used + calls > cap):
             self._exhausted = True

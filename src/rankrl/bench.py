@@ -7,7 +7,6 @@ with the machine and the date, into one Markdown file.
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import importlib.util
 import json

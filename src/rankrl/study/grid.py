@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from typing import Optional
 
 from rankrl.config import REWARD_INPUTS, TeacherConfig
-from rankrl.envs.tasks import PAPER_TASKS, list_tasks, resolve_task, short_name
 from rankrl.errors import ConfigError
+from rankrl.task_names import PAPER_TASKS, list_tasks, resolve_task, short_name
 
 STUDY_METHODS = ("pl", "bt-kwise", "bt-pairwise")
 PAIRWISE = "bt-pairwise"

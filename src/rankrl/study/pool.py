@@ -31,8 +31,8 @@ import numpy as np
 from rankrl.buffer.frames import encode_jpegs
 from rankrl.config import EnvConfig
 from rankrl.envs.episodes import POLICIES, EpisodePlan, run_episodes
-from rankrl.envs.tasks import short_name
 from rankrl.errors import ConfigError
+from rankrl.task_names import short_name
 
 _FORMAT_VERSION = 1
 

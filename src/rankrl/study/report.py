@@ -179,7 +179,6 @@ class StudyReport:
         elif slope is not None and slope["high"] < 0:
             trend = "the gap shrinks with K"
         slope_text = f"slope {interval(slope, True)} per unit of K: {trend}" if slope is not None else trend
-        by_teacher, _ = pl_minus_kwise(rows, self.metric, by=("input", "teacher"))
         per_teacher = summarise(paired, ["teacher"], "diff").set_index("teacher")
         noise = teacher_noise(rows).groupby("teacher")["label_accuracy"].mean()
         ordered = sorted(per_teacher.index, key=lambda t: -noise.get(t, math.nan))

@@ -20,24 +20,6 @@ from typing import Any, Callable, Iterable, Optional
 from rankrl.methods import QUERY_KINDS
 from rankrl.teachers.audit import audit_ranking
 
-# Reasons a result carries.  Abstentions are the teacher declining by design;
-# discards are failures (the paper's Algorithm 2 drops such queries).  "timeout" is both:
-# a person who gave no answer in time abstains, a VLM request that timed out is discarded.
-ABSTAIN_REASONS = ("budget", "skip", "equal", "no_preference", "timeout")
-DISCARD_REASONS = (
-    "invalid_permutation",
-    "unparseable",
-    "refusal",
-    "empty",
-    "bad_request",
-    "auth",
-    "rate_limited",
-    "server_error",
-    "timeout",
-    "connection",
-    "bad_response",
-)
-
 
 @dataclass
 class Query:

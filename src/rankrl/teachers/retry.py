@@ -44,7 +44,6 @@ class RateLimiter:
         self._sleep = sleep
         self._starts: deque[float] = deque()
         self._lock = threading.Lock()
-        self.waited_s = 0.0
 
     @classmethod
     def per_minute(cls, requests_per_minute: float, **kwargs: Any) -> "RateLimiter":
@@ -64,7 +63,6 @@ class RateLimiter:
                     self._starts.popleft()
                 if len(self._starts) < self.limit:
                     self._starts.append(now)
-                    self.waited_s += waited
                     return waited
                 delay = self._starts[0] + self.period_s - now
             self._sleep(delay)

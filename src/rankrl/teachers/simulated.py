@@ -69,11 +69,6 @@ def rational_order(
     return ranking, np.cumsum(new_tier)
 
 
-def rational_ranking(progress: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Best-first positions by progress; values equal up to ``PROGRESS_TOL`` are ties, broken at random."""
-    return rational_order(progress, rng)[0]
-
-
 def plackett_luce_sample(progress: np.ndarray, beta: float, rng: np.random.Generator) -> np.ndarray:
     """A ranking drawn from Plackett-Luce with scores ``beta * progress`` (Gumbel-max)."""
     return np.argsort(-(beta * progress + rng.gumbel(size=progress.shape[0])), kind="stable")
@@ -182,17 +177,3 @@ class SimulatedTeacher(Teacher):
         super().load_state_dict(d)
         self._requests_used = int(d.get("requests_used", 0))
         self._exhausted = bool(d.get("exhausted", False))
-
-
-def describe_noise(config: TeacherConfig) -> Optional[str]:
-    """A short human-readable summary of the active noise models (None when rational)."""
-    parts = []
-    if config.skip_threshold is not None:
-        parts.append(f"skip<={config.skip_threshold}")
-    if config.equal_threshold is not None:
-        parts.append(f"equal<{config.equal_threshold}")
-    if config.beta is not None:
-        parts.append(f"beta={config.beta}")
-    if config.mistake_prob:
-        parts.append(f"mistake={config.mistake_prob}")
-    return ", ".join(parts) or None

@@ -15,7 +15,7 @@ from typing import Optional, Sequence
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from rankrl.cli.train import build_train_config, cmd_train  # noqa: E402
-from rankrl.config import ConfigError  # noqa: E402
+from rankrl.errors import ConfigError  # noqa: E402
 
 __all__ = ["build_train_config", "main", "make_parser"]
 

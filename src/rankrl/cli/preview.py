@@ -10,9 +10,10 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from rankrl.config import INIT_STATES, ROBOT_VISIBILITY, ROTATIONS, ConfigError, EnvConfig
+from rankrl.config import INIT_STATES, ROBOT_VISIBILITY, ROTATIONS, EnvConfig
+from rankrl.errors import ConfigError
 from rankrl.envs.preview import init_states_preview, preview
-from rankrl.envs.tasks import resolve_task
+from rankrl.task_names import resolve_task
 
 
 def register_cli(subparsers: Any) -> argparse.ArgumentParser:

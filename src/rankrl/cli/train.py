@@ -10,12 +10,11 @@ from rankrl.config import (
     METHODS,
     PRESETS,
     TEACHER_KINDS,
-    ConfigError,
     TrainConfig,
     get_preset,
-    parse_error_line,
     validate,
 )
+from rankrl.errors import ConfigError, parse_error_line  # noqa: E402
 
 TRAIN_EPILOG = """\
 Every configuration field can be set with a dotted flag after the shortcuts, for example

@@ -17,8 +17,11 @@ from typing import Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from rankrl.config import METHODS, SAMPLINGS, ConfigError
-from rankrl.sweep.spec import LISTWISE, QUERYLESS, config_key, short_task
+from rankrl.config import METHODS, SAMPLINGS
+from rankrl.errors import ConfigError
+from rankrl.methods import LISTWISE, QUERYLESS
+from rankrl.sweep.spec import config_key
+from rankrl.task_names import short_name
 
 RESULT_COLUMNS = ["task", "method", "k", "m", "seed", "final_success"]
 """The final_success.csv format (``sampling`` may follow; default ``uniform``)."""
@@ -56,7 +59,7 @@ def normalise(frame: pd.DataFrame, where: str) -> pd.DataFrame:
     if "sampling" not in frame:
         frame["sampling"] = "uniform"
     frame["sampling"] = frame["sampling"].fillna("uniform").astype(str)
-    frame["task"] = frame["task"].astype(str).map(short_task)
+    frame["task"] = frame["task"].astype(str).map(short_name)
     frame["method"] = frame["method"].astype(str)
     for column, valid in (("method", METHODS), ("sampling", SAMPLINGS)):
         bad = sorted(set(frame[column]) - set(valid))

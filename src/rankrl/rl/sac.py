@@ -45,8 +45,9 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.nn.utils import clip_grad_norm_
 
-from rankrl.config import ConfigError, SACConfig
+from rankrl.config import SACConfig
 from rankrl.devices import resolve_device
+from rankrl.errors import ConfigError
 from rankrl.rl.sac_machinery import (
     SMALL_ACT_BATCH,
     CapturedUpdate,

@@ -36,7 +36,9 @@ from typing import Any, Optional
 
 import numpy as np
 
-from rankrl.config import ConfigError, TeacherConfig
+from rankrl.config import TeacherConfig
+from rankrl.errors import ConfigError
+from rankrl.methods import query_kind
 from rankrl.teachers.audit import PROGRESS_TOL
 from rankrl.teachers.base import Query, Teacher, TeacherResult
 
@@ -65,11 +67,6 @@ def rational_order(
     sorted_keys = np.stack([key[ranking] for key in keys])
     new_tier = np.concatenate([[False], (np.diff(sorted_keys, axis=1) != 0).any(axis=0)])
     return ranking, np.cumsum(new_tier)
-
-
-def rational_ranking(progress: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Best-first positions by progress; values equal up to ``PROGRESS_TOL`` are ties, broken at random."""
-    return rational_order(progress, rng)[0]
 
 
 def plackett_luce_sample(progress: np.ndarray, beta: float, rng: np.random.Generator) -> np.ndarray:
@@ -125,7 +122,7 @@ class SimulatedTeacher(Teacher):
         start = time.perf_counter()
         if query.progress is None:
             raise ValueError(f"query {query.query_id}: the simulated teacher needs ground-truth progress")
-        calls = 2 if query.kind == "rlvlmf" else 1
+        calls = query_kind(query.kind).calls
         cap = self.config.max_requests
         if self._exhausted or (cap is not None and self._requests_used + calls > cap):
             self._exhausted = True
@@ -180,17 +177,3 @@ class SimulatedTeacher(Teacher):
         super().load_state_dict(d)
         self._requests_used = int(d.get("requests_used", 0))
         self._exhausted = bool(d.get("exhausted", False))
-
-
-def describe_noise(config: TeacherConfig) -> Optional[str]:
-    """A short human-readable summary of the active noise models (None when rational)."""
-    parts = []
-    if config.skip_threshold is not None:
-        parts.append(f"skip<={config.skip_threshold}")
-    if config.equal_threshold is not None:
-        parts.append(f"equal<{config.equal_threshold}")
-    if config.beta is not None:
-        parts.append(f"beta={config.beta}")
-    if config.mistake_prob:
-        parts.append(f"mistake={config.mistake_prob}")
-    return ", ".join(parts) or None

@@ -10,6 +10,8 @@ from report_hand import holm as hand_holm
 from report_hand import sem as hand_sem
 from scipy.stats import t as t_dist
 
+from rliable import library as rliable_library
+
 from rankrl.report.stats import (
     aggregate_with_ci,
     holm,
@@ -118,3 +120,37 @@ def test_performance_profile_by_hand():
     np.testing.assert_allclose(point, expected)
     assert np.all(low <= point + 1e-12) and np.all(point <= high + 1e-12)
     assert np.all((0 <= low) & (high <= 1))
+
+
+def test_bootstrap_interval_of_a_known_distribution():
+    # One task with runs {0, 1}: a replicate's mean is 0, 0.5 or 1 with chances 1/4, 1/2, 1/4.
+    # The 95 % interval is therefore [0, 1]; the 40 % interval (30th to 70th percentile) is [0.5, 0.5].
+    wide = aggregate_with_ci([np.array([0.0, 1.0])], "mean", reps=2000, seed=0)
+    assert (wide.point, wide.low, wide.high) == (0.5, 0.0, 1.0)
+    narrow = aggregate_with_ci([np.array([0.0, 1.0])], "mean", reps=2000, seed=0, confidence=0.4)
+    assert (narrow.low, narrow.high) == (0.5, 0.5)
+
+
+def test_seed_fixes_the_interval_and_leaves_numpys_global_generator_alone():
+    rng = np.random.default_rng(5)
+    scores = [rng.uniform(size=6), rng.uniform(size=6), rng.uniform(size=4)]
+    np.random.seed(123)
+    expected_next = np.random.random()
+    np.random.seed(123)
+    first = aggregate_with_ci(scores, "iqm", reps=300, seed=11)
+    assert np.random.random() == expected_next  # the caller's global stream is restored
+    again = aggregate_with_ci(scores, "iqm", reps=300, seed=11)
+    other = aggregate_with_ci(scores, "iqm", reps=300, seed=12)
+    assert (first.low, first.high) == (again.low, again.high)
+    assert (first.low, first.high) != (other.low, other.high)
+    taus = np.linspace(0, 1, 11)
+    band = performance_profile(scores, taus, reps=200, seed=3)
+    np.testing.assert_array_equal(band[1], performance_profile(scores, taus, reps=200, seed=3)[1])
+
+
+def test_profile_with_equal_run_counts_is_rliables_pooled_profile():
+    rng = np.random.default_rng(8)
+    matrix = rng.uniform(size=(5, 3))  # runs x tasks, as rliable takes them
+    taus = np.linspace(0, 1, 21)
+    rliable_profiles, _ = rliable_library.create_performance_profile({"x": matrix}, taus, reps=50)
+    np.testing.assert_allclose(profile_curve(list(matrix.T), taus), rliable_profiles["x"])

@@ -176,7 +176,7 @@ def _aggregates(ctx: _Context) -> str:
                                                          ctx.figure("performance_profile"), profile_groups(ctx.runs)))
     return "## Aggregates across tasks\n\n" + table + (
         f"\nIQM: the mean of the middle 50 % of all runs of all tasks (25 % trimmed mean). Intervals: stratified "
-        f"bootstrap with {ctx.bootstrap_reps} replicates (rliable's method: each task's runs are resampled with "
+        f"bootstrap with {ctx.bootstrap_reps} replicates (the rliable library: each task's runs are resampled with "
         f"replacement independently), 95 % percentile intervals, seed {ctx.seed}.\n\n"
         "![aggregates](figures/aggregates.png)\n\n![performance profile](figures/performance_profile.png)\n\n"
         "Performance profile: the fraction of runs whose final success exceeds τ, averaged over tasks, with "

@@ -4,21 +4,28 @@ stratified bootstrap confidence intervals, and performance profiles.
 * SEM = sample standard deviation (ddof = 1) / sqrt(n).
 * Paired t-test: ``scipy.stats.ttest_rel`` (two-sided), seed as the unit; df = n - 1.
 * Holm: ``statsmodels.stats.multitest.multipletests(p, method="holm")`` within a family.
-* IQM: the 25 % trimmed mean (``int(0.25 n)`` scores cut at each end, as
-  ``scipy.stats.trim_mean(x, 0.25)``), over all runs of all tasks.
-* Stratified bootstrap (rliable's method): each replicate resamples, with
-  replacement, the runs of every task independently (keeping each task's run
-  count); 95 % percentile intervals.
-* Performance profile: for each threshold tau, the fraction of runs scoring
-  above tau, averaged over tasks (tasks weigh equally), with the same bootstrap bands.
+* IQM: ``rliable.metrics.aggregate_iqm`` (the 25 % trimmed mean), over all runs of all tasks.
+* Stratified bootstrap: ``rliable.library.get_interval_estimates`` with a list of per-task
+  score arrays (rliable's ``StratifiedIndependentBootstrap``: each task's runs are resampled
+  with replacement, independently, keeping each task's run count); 95 % percentile intervals.
+  rliable 1.2 draws its indices from NumPy's global generator and ignores ``random_state``,
+  so :func:`seeded_global_rng` seeds that generator for the call and restores it afterwards.
+* Performance profile: for each threshold tau, the fraction of runs scoring above tau
+  (``rliable.library.score_distributions``), per task and averaged over tasks (tasks weigh
+  equally), with bands from the same rliable bootstrap. The bootstrapped curve is computed
+  with one vectorised comparison per replicate instead of rliable's per-threshold
+  ``np.vectorize`` (same numbers, about 8x faster; see docs/report.md).
 """
 
 from __future__ import annotations
 
+import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
+from rliable import library, metrics
 from scipy.stats import ttest_rel
 from statsmodels.stats.multitest import multipletests
 
@@ -71,11 +78,8 @@ def holm(pvalues: Sequence[float]) -> np.ndarray:
 
 
 def iqm(scores: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Interquartile mean along ``axis``: drop ``int(0.25 n)`` lowest and highest, average the rest."""
-    x = np.sort(np.asarray(scores, dtype=float), axis=axis)
-    n = x.shape[axis]
-    cut = int(0.25 * n)
-    return np.take(x, np.arange(cut, n - cut), axis=axis).mean(axis=axis)
+    """Interquartile mean along ``axis`` (``rliable.metrics.aggregate_iqm`` of each slice)."""
+    return np.apply_along_axis(metrics.aggregate_iqm, axis, np.asarray(scores, dtype=float))
 
 
 def _mean(scores: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -85,13 +89,32 @@ def _mean(scores: np.ndarray, axis: int = -1) -> np.ndarray:
 AGGREGATES: dict[str, Callable[[np.ndarray, int], np.ndarray]] = {"iqm": iqm, "mean": _mean}
 
 
-def stratified_resample(scores_by_task: Sequence[np.ndarray], reps: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """``reps`` bootstrap replicates per task: each task's runs resampled with replacement -> [reps, n_task]."""
-    out = []
-    for scores in scores_by_task:
-        x = np.asarray(scores, dtype=float)
-        out.append(x[rng.integers(0, x.size, size=(reps, x.size))])
-    return out
+@contextmanager
+def seeded_global_rng(seed: int) -> Iterator[None]:
+    """Seed NumPy's global generator (which rliable's bootstrap draws from) and restore it after."""
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)
+
+
+def _as_tasks(scores_by_task: Sequence[np.ndarray]) -> list[np.ndarray]:
+    tasks = [np.asarray(s, dtype=float).ravel() for s in scores_by_task]
+    if not tasks or any(t.size == 0 for t in tasks):
+        raise ValueError("the bootstrap needs at least one task and at least one run per task")
+    return tasks
+
+
+def _stratified_bootstrap(scores_by_task: Sequence[np.ndarray], func: Callable[..., np.ndarray], reps: int,
+                          seed: int, confidence: float) -> tuple[np.ndarray, np.ndarray]:
+    """rliable's stratified bootstrap of ``func(*tasks)``: (point estimate, [2, ...] percentile interval)."""
+    with seeded_global_rng(seed), warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # arch's notice that random_state (unused here) is deprecated
+        points, intervals = library.get_interval_estimates({"x": _as_tasks(scores_by_task)}, func, method="percentile",
+                                                           reps=reps, confidence_interval_size=confidence)
+    return np.asarray(points["x"], dtype=float), np.asarray(intervals["x"], dtype=float)
 
 
 @dataclass
@@ -108,20 +131,35 @@ def aggregate_with_ci(
     seed: int = 0,
     confidence: float = 0.95,
 ) -> Interval:
-    """Aggregate over all runs of all tasks, with a stratified-bootstrap percentile interval."""
+    """Aggregate over all runs of all tasks, with a stratified-bootstrap percentile interval.
+
+    Args:
+        scores_by_task: One array of run scores per task (tasks may have different run counts).
+        statistic: ``"iqm"`` or ``"mean"``.
+        reps: Bootstrap replicates.
+        seed: Seed of the bootstrap; the same seed gives the same interval.
+        confidence: Coverage of the interval.
+
+    Returns:
+        The statistic of the pooled runs and its interval.
+
+    Raises:
+        KeyError: For an unknown ``statistic``.
+        ValueError: For no tasks or a task without runs.
+    """
     fn = AGGREGATES[statistic]
-    pooled = np.concatenate([np.asarray(s, dtype=float) for s in scores_by_task])
-    replicates = np.concatenate(stratified_resample(scores_by_task, reps, np.random.default_rng(seed)), axis=1)
-    values = fn(replicates, -1)
-    alpha = (1 - confidence) / 2
-    low, high = np.quantile(values, [alpha, 1 - alpha])
-    return Interval(float(fn(pooled, -1)), float(low), float(high))
+
+    def pooled(*tasks: np.ndarray) -> np.ndarray:
+        return np.atleast_1d(fn(np.concatenate(tasks), -1))
+
+    point, interval = _stratified_bootstrap(scores_by_task, pooled, reps, seed, confidence)
+    return Interval(float(point[0]), float(interval[0, 0]), float(interval[1, 0]))
 
 
 def profile_curve(scores_by_task: Sequence[np.ndarray], taus: np.ndarray) -> np.ndarray:
-    """Fraction of runs scoring above each tau, averaged over tasks -> [len(taus)]."""
-    per_task = [(np.asarray(s, dtype=float)[:, None] > taus[None, :]).mean(axis=0) for s in scores_by_task]
-    return np.mean(per_task, axis=0)
+    """Fraction of runs scoring above each tau (rliable's score distribution), averaged over tasks."""
+    return np.mean([library.score_distributions(t, np.asarray(taus, dtype=float)) for t in _as_tasks(scores_by_task)],
+                   axis=0)
 
 
 def performance_profile(
@@ -132,11 +170,11 @@ def performance_profile(
     confidence: float = 0.95,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Profile and its stratified-bootstrap band: (profile, low, high), each [len(taus)]."""
-    point = profile_curve(scores_by_task, taus)
-    replicates = stratified_resample(scores_by_task, reps, np.random.default_rng(seed))
-    # [reps, n, 1] > [1, 1, T] -> fraction per replicate and tau, then the mean over tasks.
-    per_task = [(r[:, :, None] > taus[None, None, :]).mean(axis=1) for r in replicates]
-    curves = np.mean(per_task, axis=0)
-    alpha = (1 - confidence) / 2
-    low, high = np.quantile(curves, [alpha, 1 - alpha], axis=0)
-    return point, low, high
+    thresholds = np.asarray(taus, dtype=float)
+
+    def curve(*tasks: np.ndarray) -> np.ndarray:
+        # The same fraction as rliable's score_distributions, one comparison for all thresholds.
+        return np.mean([(t[:, None] > thresholds[None, :]).mean(axis=0) for t in tasks], axis=0)
+
+    _, band = _stratified_bootstrap(scores_by_task, curve, reps, seed, confidence)
+    return profile_curve(scores_by_task, thresholds), band[0], band[1]

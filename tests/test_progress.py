@@ -1,9 +1,11 @@
-"""The progress bar's status line: shown under the bar while a teacher waits, printed once without a bar."""
+"""The progress bar: its fields (iterations, steps, success, teacher use, elapsed and remaining time), its
+status line (shown under the bar while a teacher waits, printed once without a bar)."""
 
 import io
 
 from rich.console import Console
 
+from rankrl.evaluation import EvalResult
 from rankrl.progress import TrainProgress
 
 URL = "http://127.0.0.1:8123/?token=abc"
@@ -37,3 +39,23 @@ def test_without_a_bar_each_wait_is_printed_once():
         bar.status(f"waiting for labels at {URL}: 4 queries open")
     lines = out.file.getvalue().splitlines()
     assert lines == [f"waiting for labels at {URL}: 3 queries open", f"waiting for labels at {URL}: 4 queries open"]
+
+
+def test_the_bar_shows_iterations_steps_success_teacher_and_times():
+    # A fake clock: two iterations done after 10 s of a 10-iteration run (one every 5 s) -> 40 s left.
+    clock = [0.0]
+    out = Console(record=True, file=io.StringIO(), force_terminal=True, width=160, color_system=None,
+                  get_time=lambda: clock[0])
+    last_eval = EvalResult(success_rate=0.4, success_rate_final=0.3, mean_return=1.0, mean_final_progress=0.5,
+                           episodes=10)
+    with TrainProgress(10, 5000, enabled=True, console=out) as bar:
+        clock[0] = 5.0
+        bar.update(1, 500, None, {})
+        clock[0] = 10.0
+        bar.update(2, 1000, last_eval, {"requests": 4, "cost": 0.125})
+    text = out.export_text()
+    final = text.splitlines()[-1]
+    assert "train" in final and "2/10" in final  # iterations done / total
+    assert "step 1,000/5,000 | success 40% | teacher 4 calls $0.12" in final
+    assert "0:00:10" in final and "0:00:40" in final  # elapsed, then the estimated time remaining
+

@@ -65,7 +65,18 @@ class PairTable:
 
 
 class PreferenceDataset:
-    """Rankings and pairs over frame uids, plus each labelled frame's input."""
+    """Rankings and pairs over frame uids, plus each labelled frame's input.
+
+    A frame is stored once, under its uid, however many labels name it; the reward
+    trainer reads the labels as tables (:meth:`ranking_tables`, :meth:`pair_table`).
+
+    Args:
+        input_kind: ``"jpeg"`` (encoded frames) or ``"state"`` (state vectors); None:
+            set by the first input added.
+
+    Raises:
+        ValueError: an unknown ``input_kind``.
+    """
 
     def __init__(self, input_kind: str | None = None):
         if input_kind is not None and input_kind not in INPUT_KINDS:
@@ -141,7 +152,19 @@ class PreferenceDataset:
     def add_pair(
         self, uid_a: int, uid_b: int, label: float, teacher: str, iteration: int, inputs: Inputs
     ) -> None:
-        """Add one pair; ``label`` is P(a preferred): 1, 0, or 0.5 for a tie; ``inputs`` as in add_ranking."""
+        """Add one pair.
+
+        Args:
+            uid_a: the first frame's uid.
+            uid_b: the second frame's uid (distinct from ``uid_a``).
+            label: P(a preferred): 1, 0, or 0.5 for a tie.
+            teacher: name of the teacher that compared them.
+            iteration: feedback iteration the label was given in.
+            inputs: the two inputs aligned with the uids, or a mapping uid -> input.
+
+        Raises:
+            ValueError: equal uids, a label outside [0, 1], a bad iteration, teacher or input.
+        """
         uid_arr = self._check_uids([uid_a, uid_b])
         if isinstance(label, bool) or not isinstance(label, (int, float, np.floating, np.integer)) or not (
             0.0 <= float(label) <= 1.0

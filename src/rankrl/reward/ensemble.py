@@ -69,6 +69,15 @@ class RewardModel:
             ``torch.func.stack_module_state`` + ``vmap``).  ``benchmarks/reward.py``
             times both; on CPU the loop was faster in most runs (vmap lowers the
             convolutions to grouped convolutions).
+
+    Raises:
+        ConfigError: an unknown input kind, normalisation, inference precision or
+            ``evaluation``; an ensemble size below 1; a state reward without ``obs_dim``.
+
+    Example:
+        >>> model = RewardModel(RewardConfig(input="state", device="cpu"), obs_dim=4)  # doctest: +SKIP
+        >>> metrics = model.fit(dataset, "pl")  # doctest: +SKIP
+        >>> rewards = model.predict(states)  # doctest: +SKIP
     """
 
     def __init__(self, config: RewardConfig, obs_dim: int | None = None, seed: int = 0, *, evaluation: str = "loop"):
@@ -116,6 +125,12 @@ class RewardModel:
     ) -> dict[str, Any]:
         """Fit every member on all labels of ``dataset`` (see :mod:`rankrl.reward.trainer`).
 
+        Args:
+            dataset: the labels and their frames (or states).
+            mode: the loss, one of :data:`rankrl.reward.MODES` (:func:`mode_for_method` maps a method to it).
+            heldout: optional ``(inputs, progress)`` of frames kept out of training.
+            reinit: start every member from fresh parameters instead of the current ones.
+
         Members continue from their current parameters (warm start) unless
         ``reinit``.  Afterwards the normalisation is calibrated on the labelled
         frames.  ``heldout = (inputs, progress)`` adds ``kendall_tau`` between
@@ -127,6 +142,10 @@ class RewardModel:
         ``epochs`` (most epochs any member ran), ``member_epochs``, ``best_epochs``,
         ``num_train``, ``num_val``, ``num_frames``, ``fit_seconds``, and ``kendall_tau``
         when ``heldout`` is given.
+
+        Raises:
+            ConfigError: an unknown ``mode``.
+            ValueError: the dataset's inputs are not the kind this reward reads (JPEG vs state).
         """
         if mode not in MODES:
             raise ConfigError("mode", mode, f"one of {list(MODES)}")
@@ -171,9 +190,13 @@ class RewardModel:
     # ------------------------------------------------------------------ inference
 
     def predict(self, inputs: np.ndarray | torch.Tensor) -> np.ndarray:
-        """float32 [N]: clip(mean over members of normalised scores, ±reward_clip).
+        """The reward of each input: clip(mean over members of normalised scores, ±reward_clip).
 
-        ``inputs``: HWC uint8 frames [N, S, S, 3] (image reward) or float states [N, D].
+        Args:
+            inputs: HWC uint8 frames [N, S, S, 3] (image reward) or float states [N, D].
+
+        Returns:
+            float32 [N]. Before any :meth:`fit` or :meth:`calibrate` the normalisation is the identity.
         """
         return self._predict_tensor(inputs).cpu().numpy()
 

@@ -79,12 +79,23 @@ def _tier_starts(tiers: torch.Tensor) -> torch.Tensor:
 def plackett_luce_log_prob(
     scores: torch.Tensor, ranking: torch.Tensor, tiers: torch.Tensor | None = None
 ) -> torch.Tensor:
-    """Log-probability of each ranking under Plackett-Luce: a float tensor [B].
+    """Log-probability of each ranking under Plackett-Luce.
 
     ``ranking`` must hold a permutation of ``0..K-1`` per row and ``tiers`` (if
     given) non-decreasing tier indices per rank position; neither is checked
     here (it would need a host sync); :class:`PreferenceDataset` validates
     labels when they are added.
+
+    Args:
+        scores: float [B, K], predicted rewards of the K items of each query.
+        ranking: long [B, K], item indices of each query from best to worst.
+        tiers: optional long [B, K], the tier of each rank position (Breslow ties); None: strict.
+
+    Returns:
+        float [B], the log-probability of each query's ranking (<= 0).
+
+    Raises:
+        ValueError: ``scores`` and ``ranking`` (and ``tiers``) are not all [B, K] with K >= 2, or ``ranking`` is not long.
     """
     _check_ranking(scores, ranking)
     ordered = scores.gather(1, ranking)
@@ -107,6 +118,12 @@ def plackett_luce_nll(
         reduction: ``mean`` (default: mean over queries), ``sum`` or ``none`` ([B]).
         tiers: optional long [B, K], the tier of each rank position for weak orders
             (see the module docstring); None is a strict ranking.
+
+    Returns:
+        The NLL: a scalar for ``mean`` and ``sum``, float [B] for ``none``.
+
+    Raises:
+        ValueError: mismatched shapes (as :func:`plackett_luce_log_prob`) or an unknown ``reduction``.
     """
     return _reduce(-plackett_luce_log_prob(scores, ranking, tiers), reduction)
 
@@ -120,6 +137,12 @@ def bradley_terry_nll(
         score_a, score_b: float [B].
         label: [B] (or a scalar) in [0, 1]: 1 when a is preferred, 0 when b is, 0.5 for a tie.
         reduction: ``mean`` (default), ``sum`` or ``none``.
+
+    Returns:
+        The cross-entropy: a scalar for ``mean`` and ``sum``, float [B] for ``none``.
+
+    Raises:
+        ValueError: ``score_a`` and ``score_b`` differ in shape, or an unknown ``reduction``.
     """
     if score_a.shape != score_b.shape:
         raise ValueError(f"score_a and score_b differ in shape: {tuple(score_a.shape)} vs {tuple(score_b.shape)}")
@@ -138,6 +161,9 @@ def rank_break(ranking: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         ``(winner, loser)``, each long [B, K(K-1)/2]: item indices such that
         ``winner[b, p]`` is ranked above ``loser[b, p]``.  Pairs are listed in
         the order (1st, 2nd), (1st, 3rd), ..., (2nd, 3rd), ... of rank positions.
+
+    Raises:
+        ValueError: ``ranking`` is not [B, K] with K >= 2.
     """
     if ranking.ndim != 2 or ranking.shape[1] < 2:
         raise ValueError(f"ranking must be [B, K] with K >= 2, got shape {tuple(ranking.shape)}")

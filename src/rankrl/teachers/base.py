@@ -42,7 +42,21 @@ DISCARD_REASONS = (
 
 @dataclass
 class Query:
-    """K frames to be ranked (``rank``), or two to be compared (``pair``, ``rlvlmf``)."""
+    """K frames to be ranked (``rank``), or two to be compared (``pair``, ``rlvlmf``).
+
+    Attributes:
+        query_id: a unique id; the teacher's :class:`TeacherResult` carries it back.
+        kind: ``rank``, ``pair`` or ``rlvlmf`` (one of ``QUERY_KINDS``).
+        jpegs: the frames, JPEG-encoded, in the order they are shown.
+        uids: the frames' buffer uids, aligned with ``jpegs``.
+        progress: ground-truth task progress per frame (the simulated teacher ranks by it,
+            the audit scores answers against it), or None.
+        task: the task name (selects the prompt).
+
+    Raises:
+        ValueError: an unknown ``kind``; fewer than 2 frames (exactly 2 for a pair);
+            ``uids`` or ``progress`` not aligned with ``jpegs``.
+    """
 
     query_id: str
     kind: str
@@ -83,6 +97,20 @@ class TeacherResult:
     groups) sets ``tiers``: the tier of each rank position, as in
     :meth:`rankrl.reward.PreferenceDataset.add_ranking`.  ``shown_order[j]`` is
     the query position that was shown to the VLM as image ``j + 1``.
+
+    Attributes:
+        query_id: the :class:`Query` answered.
+        ranking: positions into the query's frames, best first; None when not answered.
+        tie: a pair judged equal.
+        abstained: the teacher gave no answer (``reason``: e.g. "budget", "skip", "equal").
+        discarded: the answer could not be used (unparseable, invalid); ``reason`` says why.
+        reason: why an answer is missing or discarded.
+        requests, input_tokens, output_tokens, retries, latency_s, cost: what the answer took.
+        cached: served from the run's response cache (no new request).
+        shown_order: the order the frames were shown in (VLM teachers shuffle them).
+        tiers: the tier of each rank position for a weak order, else None.
+        raw: the teacher's raw reply text.
+        audit: agreement with the ground-truth order, added by :func:`attach_audit`.
     """
 
     query_id: str

@@ -116,6 +116,7 @@ def test_unknown_preset_lists_choices():
         ({"teacher.mistake_prob": 1.5}, "teacher.mistake_prob"),
         ({"reward.val_fraction": 1.0}, "reward.val_fraction"),
         ({"reward.normalization": "l2"}, "reward.normalization"),
+        ({"reward.logit_scale": 0.0}, "reward.logit_scale"),
         ({"sac.batch_size": 0}, "sac.batch_size"),
         ({"sac.device": "tpu"}, "sac.device"),
     ],

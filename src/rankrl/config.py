@@ -90,6 +90,15 @@ class RewardConfig:
     val_fraction: float = 0.2
     reward_clip: float = 5.0
     """Learned rewards are clipped to [-reward_clip, reward_clip] after normalisation."""
+    logit_scale: float = 1.0
+    """Factor on the bounded (tanh) scores inside the PL / BT likelihood: ``exp(logit_scale * r)``.
+    1 is the paper's formula.  With one frame per item a score lies in (-1, 1), so a consistent
+    teacher pushes every winning frame to the bound, where tanh's gradient vanishes and frames of
+    different progress get one reward; a larger scale lets the likelihood be met inside tanh's
+    linear range.  It does not change what SAC sees (members are normalised).  See docs/reward.md."""
+    warm_start: bool = True
+    """Each fit continues from the members' previous parameters (PEBBLE); False re-creates them
+    and fits every label from scratch.  See docs/reward.md."""
     inference_batch_size: int = 512
     inference_precision: str = "float32"
     """Relabelling and query scoring: ``float32``, or ``bfloat16`` for the network's trunk (its
@@ -446,6 +455,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("reward.patience", r.patience, 1)
     _fraction("reward.val_fraction", r.val_fraction)
     _at_least("reward.reward_clip", r.reward_clip, 1e-6, integer=False)
+    _at_least("reward.logit_scale", r.logit_scale, 1e-6, integer=False)
     _at_least("reward.inference_batch_size", r.inference_batch_size, 1)
     _choice("reward.normalization", r.normalization, NORMALIZATIONS)
     _choice("reward.inference_precision", r.inference_precision, INFERENCE_PRECISIONS)

@@ -186,6 +186,56 @@ def test_query_loss_pl_on_rankings_and_bt_on_their_broken_pairs():
     torch.testing.assert_close(total / count, bradley_terry_nll(scores.gather(1, winner), scores.gather(1, loser), 1.0))
 
 
+def test_logit_scale_multiplies_the_scores_inside_both_likelihoods():
+    g = torch.Generator().manual_seed(1)
+    ranking = torch.stack([torch.randperm(4, generator=g) for _ in range(5)])
+    group = _group(torch.arange(20).view(5, 4).tolist(), ranking.tolist())
+    scores = torch.tanh(torch.randn(5, 4, generator=g))
+    idx = torch.arange(5)
+    total, count = trainer.query_loss(group, idx, scores, "pl", logit_scale=7.0)
+    torch.testing.assert_close(total / count, plackett_luce_nll(7.0 * scores, ranking))
+    total, count = trainer.query_loss(group, idx, scores, "bt", logit_scale=7.0)
+    winner, loser = rank_break(ranking)
+    torch.testing.assert_close(total / count, bradley_terry_nll(7.0 * scores.gather(1, winner), 7.0 * scores.gather(1, loser), 1.0))
+    pairs = trainer.QueryGroup("pair", torch.arange(10).view(5, 2), torch.tensor([[0, 1]] * 5), torch.tensor([1.0, 0.0, 0.5, 1.0, 0.0]))
+    total, count = trainer.query_loss(pairs, idx, scores[:, :2], "bt", logit_scale=7.0)
+    torch.testing.assert_close(total / count, bradley_terry_nll(7.0 * scores[:, 0], 7.0 * scores[:, 1], pairs.label))
+
+
+def test_a_larger_logit_scale_keeps_the_order_among_the_best_frames():
+    """With scores bounded by tanh, a consistent teacher pushes the best frames towards the bound
+    under the paper's likelihood (scale 1); a larger scale keeps their order."""
+    x = np.random.default_rng(99).normal(size=(2000, D)).astype(np.float32)
+    progress = _progress(x)
+    best = progress > np.quantile(progress, 0.75)
+    tau_best = {}
+    for scale in (1.0, 10.0):
+        taus = []
+        for seed in (0, 1):
+            model = RewardModel(_state_config(logit_scale=scale), obs_dim=D, seed=seed)
+            model.fit(_ranking_dataset(600, seed=seed), "pl")
+            reward = model.predict(x)
+            taus.append(kendall_tau(reward[best], progress[best]))
+        tau_best[scale] = float(np.mean(taus))
+    assert tau_best[10.0] >= tau_best[1.0] + 0.03, tau_best
+
+
+def test_warm_start_continues_the_members_and_its_opposite_refits_from_fresh_ones():
+    data = _ranking_dataset(40)
+    for warm, expect_same in ((True, True), (False, False)):
+        model = RewardModel(_state_config(epochs=2, warm_start=warm), obs_dim=D, seed=0)
+        model.fit(data, "pl")
+        first = model.members[0]
+        model.fit(data, "pl")
+        assert (model.members[0] is first) is expect_same
+    # an explicit reinit overrides the setting, both ways
+    model = RewardModel(_state_config(epochs=2, warm_start=True), obs_dim=D, seed=0)
+    model.fit(data, "pl")
+    first = model.members[0]
+    model.fit(data, "pl", reinit=True)
+    assert model.members[0] is not first
+
+
 def test_weak_orders_use_tied_pl_and_only_the_strict_pairs_for_bt():
     from rankrl.reward.losses import strict_pairs
 

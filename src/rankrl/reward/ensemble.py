@@ -121,7 +121,7 @@ class RewardModel:
         mode: str,
         *,
         heldout: tuple[np.ndarray, np.ndarray] | None = None,
-        reinit: bool = False,
+        reinit: bool | None = None,
     ) -> dict[str, Any]:
         """Fit every member on all labels of ``dataset`` (see :mod:`rankrl.reward.trainer`).
 
@@ -129,11 +129,10 @@ class RewardModel:
             dataset: the labels and their frames (or states).
             mode: the loss, one of :data:`rankrl.reward.MODES` (:func:`mode_for_method` maps a method to it).
             heldout: optional ``(inputs, progress)`` of frames kept out of training.
-            reinit: start every member from fresh parameters instead of the current ones.
+            reinit: start every member from fresh parameters instead of the current
+                ones; None (the default) follows ``config.warm_start``.
 
-        Members continue from their current parameters (warm start) unless
-        ``reinit``.  Afterwards the normalisation is calibrated on the labelled
-        frames.  ``heldout = (inputs, progress)`` adds ``kendall_tau`` between
+        Afterwards the normalisation is calibrated on the labelled frames.  ``heldout = (inputs, progress)`` adds ``kendall_tau`` between
         predicted reward and progress on frames the caller kept out of training.
 
         Returns metrics: ``train_loss``, ``val_loss`` (mean over members at their
@@ -153,6 +152,8 @@ class RewardModel:
         if dataset.input_kind not in (None, expected):
             raise ValueError(f"a {self.config.input!r} reward needs {expected!r} inputs, the dataset holds {dataset.input_kind!r}")
         start = time.perf_counter()
+        if reinit is None:
+            reinit = not self.config.warm_start
         if reinit:
             self.members = [self._new_member(i, generation=self.fits + 1) for i in range(self.ensemble_size)]
         rng = np.random.default_rng([self.seed, self.fits])

@@ -209,8 +209,15 @@ def build_groups(dataset: PreferenceDataset, cache: InputCache) -> list[QueryGro
     return groups
 
 
-def query_loss(group: QueryGroup, idx: torch.Tensor, scores: torch.Tensor, mode: str) -> tuple[torch.Tensor, int]:
-    """(sum of loss terms, number of terms) for queries ``idx`` of ``group`` with item scores [B, K]."""
+def query_loss(
+    group: QueryGroup, idx: torch.Tensor, scores: torch.Tensor, mode: str, logit_scale: float = 1.0
+) -> tuple[torch.Tensor, int]:
+    """(sum of loss terms, number of terms) for queries ``idx`` of ``group`` with item scores [B, K].
+
+    The likelihoods see ``logit_scale * scores`` (``reward.logit_scale``).
+    """
+    if logit_scale != 1.0:
+        scores = scores * logit_scale
     if group.kind == "pair":
         assert group.label is not None
         values = bradley_terry_nll(scores[:, 0], scores[:, 1], group.label[idx], reduction="none")
@@ -309,7 +316,7 @@ def score_rows(member: nn.Module, cache: InputCache, rows: torch.Tensor, preproc
 @torch.inference_mode()
 def evaluate_loss(
     member: nn.Module, groups: list[QueryGroup], ids: np.ndarray, mode: str, cache: InputCache,
-    preprocess: Preprocess, chunk: int,
+    preprocess: Preprocess, chunk: int, logit_scale: float = 1.0,
 ) -> float:
     """Mean loss term over queries ``ids``, scoring each distinct frame once."""
     split = _split_by_group(ids, _offsets(groups))
@@ -320,7 +327,7 @@ def evaluate_loss(
     total, count = torch.zeros((), device=device), 0
     for g, local in split:
         idx = torch.as_tensor(local, device=device)
-        s, c = query_loss(groups[g], idx, row_scores[groups[g].rows[idx]], mode)
+        s, c = query_loss(groups[g], idx, row_scores[groups[g].rows[idx]], mode, logit_scale)
         total, count = total + s, count + c
     return float(total / count)
 
@@ -362,7 +369,7 @@ def train_member(
             g, idx = batches[b]
             rows = groups[g].rows[idx]
             scores = member(preprocess(cache.data[rows.reshape(-1)])).view(rows.shape)
-            loss_sum, count = query_loss(groups[g], idx, scores, mode)
+            loss_sum, count = query_loss(groups[g], idx, scores, mode, config.logit_scale)
             optimizer.zero_grad(set_to_none=True)
             (loss_sum / count).backward()
             optimizer.step()
@@ -374,7 +381,7 @@ def train_member(
             best = MemberResult(train_loss, math.nan, epoch, epoch)
             continue
         chunk = eval_chunk or config.inference_batch_size
-        val_loss = evaluate_loss(member, groups, val_ids, mode, cache, preprocess, chunk)
+        val_loss = evaluate_loss(member, groups, val_ids, mode, cache, preprocess, chunk, config.logit_scale)
         if val_loss < best.val_loss:
             best = MemberResult(train_loss, val_loss, epoch, epoch)
             best_state = {k: v.detach().clone() for k, v in member.state_dict().items()}

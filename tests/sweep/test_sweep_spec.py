@@ -79,6 +79,35 @@ def test_extra_overrides_apply_after_the_files():
     assert spec.runs[0].config.log.progress_bar is False  # the sweep shows its own progress
 
 
+def test_a_blocks_overrides_apply_to_its_runs_only_and_the_command_line_still_wins():
+    data = {"preset": "paper", "overrides": {"loop.total_steps": 5000, "reward.logit_scale": 2.0}, "grid": [
+        {"tasks": ["drawer-open"], "methods": ["oracle"], "seeds": [0]},
+        {"tasks": ["drawer-open"], "methods": [{"method": "pl", "k": [4]}], "seeds": [0],
+         "overrides": {"reward.logit_scale": 10.0, "loop.total_steps": 3000}},
+    ]}
+    runs = {r.run_id: r.config for r in parse_sweep(data).runs}
+    assert runs["drawer-open/oracle/seed0"].reward.logit_scale == 2.0
+    assert runs["drawer-open/oracle/seed0"].loop.total_steps == 5000
+    assert runs["drawer-open/pl-k4-m4/seed0"].reward.logit_scale == 10.0
+    assert runs["drawer-open/pl-k4-m4/seed0"].loop.total_steps == 3000
+    runs = {r.run_id: r.config for r in parse_sweep(data, extra_overrides={"loop.total_steps": 700}).runs}
+    assert {c.loop.total_steps for c in runs.values()} == {700}
+    assert runs["drawer-open/pl-k4-m4/seed0"].reward.logit_scale == 10.0
+
+
+def test_one_run_listed_by_two_blocks_with_different_overrides_is_refused():
+    data = {"preset": "paper", "grid": [
+        {"tasks": ["door-close"], "methods": ["oracle"], "seeds": [0]},
+        {"tasks": ["door-close"], "methods": ["oracle"], "seeds": [0, 1], "overrides": {"sac.batch_size": 128}},
+    ]}
+    with pytest.raises(ConfigError) as err:
+        parse_sweep(data)
+    assert err.value.field_name == "grid[1].overrides"
+    assert "door-close/oracle/seed0" in str(err.value) and "sac.batch_size" in str(err.value)
+    data["grid"][1]["overrides"] = {}  # the same run twice with the same settings is one run
+    assert [r.run_id for r in parse_sweep(data).runs] == ["door-close/oracle/seed0", "door-close/oracle/seed1"]
+
+
 def test_config_keys_round_trip():
     for key in ("pl-k4-m4", "bt-kwise-k3-m1-state-diverse", "bt-pairwise-m4", "rl-vlm-f-m8", "oracle"):
         method, k, m, sampling = parse_config_key(key)
@@ -105,6 +134,8 @@ def test_config_keys_round_trip():
     (base(m=[0]), "grid.methods[0].m[0]", "an integer >= 1"),
     (base(sampling="clever"), "grid.methods[0].sampling[0]", "one of ['uniform'"),
     ({**base(), "overrides": {"loop.k": 3}}, "overrides.loop.k", "the grid sets"),
+    (base(overrides={"loop.seed": 3}), "grid.overrides.loop.seed", "the grid sets"),
+    (base(overrides=[1]), "grid.overrides", "a mapping of dotted fields"),
     ({**base(), "overrides": {"loop.total_stepz": 3}}, "loop.total_stepz", "one of the fields"),
     ({**base(), "overrides": {"loop.total_steps": -5}}, "loop.total_steps", ">= 0"),
     ({**base(), "resources": {"num_gpus": -1}}, "resources.num_gpus", ">= 0"),

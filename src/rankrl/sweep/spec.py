@@ -34,10 +34,11 @@ from rankrl.config import (
 )
 from rankrl.errors import ConfigError, parse_error_line
 from rankrl.methods import LISTWISE, QUERYLESS
+from rankrl.rundir import config_differences
 from rankrl.task_names import resolve_task, short_name
 
 TOP_KEYS = ("name", "description", "preset", "out", "overrides", "grid", "resources", "max_retries")
-GRID_KEYS = ("tasks", "methods", "k", "m", "sampling", "seeds")
+GRID_KEYS = ("tasks", "methods", "k", "m", "sampling", "seeds", "overrides")
 METHOD_KEYS = ("method", "k", "m", "sampling")
 RESOURCE_KEYS = ("num_cpus", "num_gpus")
 AXIS_FIELDS = ("env.task", "loop.method", "loop.k", "loop.m", "loop.sampling", "loop.seed", "log.out")
@@ -261,7 +262,8 @@ def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dic
     if preset not in PRESETS:
         raise ConfigError("preset", preset, f"one of {sorted(PRESETS)}")
     overrides = _overrides(data.get("overrides"), "overrides")
-    overrides.update(_overrides(extra_overrides, "--set"))
+    command_line = _overrides(extra_overrides, "--set")
+    overrides.update(command_line)
     quiet = apply_overrides(get_preset(preset), {"log.progress_bar": False})  # the sweep shows its own progress
     base = apply_overrides(quiet, overrides)
     max_retries = data.get("max_retries", 1)
@@ -287,12 +289,21 @@ def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dic
         tasks = _tasks(block["tasks"], f"{where}.tasks")
         seeds = _ints(block["seeds"], f"{where}.seeds", 0)
         methods = _method_entries(block["methods"], f"{where}.methods", block)
+        block_overrides = _overrides(block.get("overrides"), f"{where}.overrides")
+        # The block's overrides come after the file's; --set still has the last word.
+        block_base = apply_overrides(base, {**block_overrides, **command_line}) if block_overrides else base
         for task, (method, ks, ms, samplings) in itertools.product(tasks, methods):
             for k, m, sampling, seed in itertools.product(ks, ms, samplings, seeds):
                 run_id = f"{task}/{config_key(method, k, m, sampling)}/seed{seed}"
-                if run_id not in runs:  # e.g. Oracle, the same for every M and sampling
-                    cfg = build_config(base, task, method, k, m, sampling, seed)
+                cfg = build_config(block_base, task, method, k, m, sampling, seed)
+                if run_id not in runs:
                     runs[run_id] = RunSpec(run_id, task, method, k, m, sampling, seed, cfg)
+                elif runs[run_id].config != cfg:  # the same run twice (e.g. an Oracle per M) must be the same run
+                    raise ConfigError(
+                        f"{where}.overrides", block_overrides,
+                        f"the same settings for {run_id} as the earlier block that lists it "
+                        f"(differences: {'; '.join(config_differences(runs[run_id].config, cfg))})",
+                    )
     return SweepSpec(
         name=str(data.get("name", name)),
         preset=preset,

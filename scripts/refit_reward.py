@@ -10,7 +10,7 @@ A reward that gives frames of very different progress one value (a flat top
 bin row) is saturated: the policy then has nothing to gain from finishing the
 task.  docs/reward.md ("The likelihood's scale") explains the measurement.
 
-    python scripts/refit_reward.py runs/reproduce/button-press/pl-k4-m4/seed0 --logit-scale 1 4 10
+    python scripts/refit_reward.py runs/logit-scale-1/button-press/pl-k4-m4/seed0 --logit-scale 1 4 10
 """
 
 from __future__ import annotations

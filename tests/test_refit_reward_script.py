@@ -28,11 +28,12 @@ def test_refit_reward_reports_each_scale_and_leaves_the_run_untouched(tmp_path, 
     run = tmp_path / "run"
     train(tiny_config(**{"loop.method": "pl"}), run)
     before = _digests(run)
-    assert _load().main([str(run), "--logit-scale", "1", "10", "--frames", "200"]) == 0
+    assert _load().main([str(run), "--logit-scale", "1", "10", "--replay", "resample", "fixed", "--frames", "200"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert re.match(rf"{re.escape(str(run))}: iteration [1-9]\d*, \d+ frames in the buffer, [1-9]\d* labels, ", out[0]), out[0]
     assert out[1].startswith("checkpoint (logit_scale 1): tau ")
-    assert [line.split(" (")[0] for line in out[2:]] == ["refit, logit_scale 1", "refit, logit_scale 10"]
+    assert [line.split(" (")[0].split(":")[0] for line in out[2:]] == [
+        "refit, logit_scale 1", "refit, logit_scale 10", "replay, val_split resample", "replay, val_split fixed"]
     assert all("[0.8,1] " in line for line in out[1:])
     assert _digests(run) == before
 

@@ -33,6 +33,7 @@ REWARD_SCALES = ("bound", "none")
 TIE_MODES = ("weak", "random", "abstain")
 REWARD_INPUTS = ("image", "state")
 NORMALIZATIONS = ("zscore", "minmax", "none")
+VAL_SPLITS = ("resample", "fixed")
 DEVICES = ("auto", "cpu", "cuda")
 MATMUL_PRECISIONS = ("highest", "high", "medium")
 INFERENCE_PRECISIONS = ("float32", "bfloat16")
@@ -99,6 +100,10 @@ class RewardConfig:
     warm_start: bool = True
     """Each fit continues from the members' previous parameters (PEBBLE); False re-creates them
     and fits every label from scratch.  See docs/reward.md."""
+    val_split: str = "resample"
+    """Which queries validate each fit (early stopping): ``resample`` draws a new split at every
+    fit; ``fixed`` keeps every query on the side it was first drawn for, so a warm-started member
+    is never validated on a query it trained on in an earlier fit.  See docs/reward.md."""
     inference_batch_size: int = 512
     inference_precision: str = "float32"
     """Relabelling and query scoring: ``float32``, or ``bfloat16`` for the network's trunk (its
@@ -458,6 +463,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("reward.logit_scale", r.logit_scale, 1e-6, integer=False)
     _at_least("reward.inference_batch_size", r.inference_batch_size, 1)
     _choice("reward.normalization", r.normalization, NORMALIZATIONS)
+    _choice("reward.val_split", r.val_split, VAL_SPLITS)
     _choice("reward.inference_precision", r.inference_precision, INFERENCE_PRECISIONS)
     _choice("reward.device", r.device, DEVICES)
 

@@ -236,6 +236,44 @@ def test_warm_start_continues_the_members_and_its_opposite_refits_from_fresh_one
     assert model.members[0] is not first
 
 
+def _ranking_group(n: int, k: int = 4):
+    return trainer.QueryGroup("ranking", torch.arange(n * k).view(n, k), torch.arange(k).repeat(n, 1), None)
+
+
+def test_a_fixed_split_keeps_every_query_on_its_side_as_the_dataset_grows():
+    pairs = trainer.QueryGroup("pair", torch.arange(20).view(10, 2), torch.tensor([[0, 1]] * 10), torch.ones(10))
+    _, val_50 = trainer.fixed_split([_ranking_group(50)], 0.2, seed=3)
+    train_80, val_80 = trainer.fixed_split([_ranking_group(80)], 0.2, seed=3)
+    assert set(val_50) == set(val_80[val_80 < 50])  # the first 50 queries kept their sides
+    assert sorted(np.concatenate([train_80, val_80])) == list(range(80))
+    # a group of another kind or size does not move the rankings' sides
+    _, val_mixed = trainer.fixed_split([_ranking_group(80), pairs], 0.2, seed=3)
+    assert set(val_mixed[val_mixed < 80]) == set(val_80)
+    # about the fraction asked for; another seed, another split
+    _, val_big = trainer.fixed_split([_ranking_group(2000)], 0.2, seed=3)
+    assert 0.17 < len(val_big) / 2000 < 0.23
+    assert set(trainer.fixed_split([_ranking_group(80)], 0.2, seed=4)[1]) != set(val_80)
+    # at least one query on each side from two queries on; none held out without a fraction
+    for n in (2, 3):
+        train, val = trainer.fixed_split([_ranking_group(n)], 0.2, seed=0)
+        assert len(train) >= 1 and len(val) >= 1
+    assert len(trainer.fixed_split([_ranking_group(5)], 0.0, seed=0)[1]) == 0
+
+
+def test_fixed_split_fits_validate_on_the_same_queries_as_before(monkeypatch):
+    seen = []
+    real = trainer.train_member
+    monkeypatch.setattr(trainer, "train_member", lambda member, groups, boot, val_ids, *a, **k: (seen.append(set(val_ids)), real(member, groups, boot, val_ids, *a, **k))[1])
+    model = RewardModel(_state_config(epochs=2, ensemble_size=1, val_split="fixed"), obs_dim=D, seed=0)
+    model.fit(_ranking_dataset(30), "pl")
+    model.fit(_ranking_dataset(60), "pl")  # the same first 30 queries, then 30 more
+    assert seen[0] == {i for i in seen[1] if i < 30}
+    with pytest.raises(ConfigError, match=r"reward.val_split.*resample.*fixed"):
+        from rankrl.config import apply_overrides, paper_preset, validate
+
+        validate(apply_overrides(paper_preset(), {"reward.val_split": "random"}))
+
+
 def test_weak_orders_use_tied_pl_and_only_the_strict_pairs_for_bt():
     from rankrl.reward.losses import strict_pairs
 

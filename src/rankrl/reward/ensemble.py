@@ -158,7 +158,8 @@ class RewardModel:
             self.members = [self._new_member(i, generation=self.fits + 1) for i in range(self.ensemble_size)]
         rng = np.random.default_rng([self.seed, self.fits])
         metrics, groups, val_ids = fit_ensemble(
-            self.members, dataset, mode, self.config, self.cache, self._preprocess, rng, self.compute_chunk
+            self.members, dataset, mode, self.config, self.cache, self._preprocess, rng, self.compute_chunk,
+            split_seed=self.seed,
         )
         self._stacked = None
         self.fits += 1

@@ -292,6 +292,33 @@ def split_queries(n: int, val_fraction: float, rng: np.random.Generator) -> tupl
     return np.sort(perm[n_val:]), np.sort(perm[:n_val])
 
 
+def fixed_split(groups: Sequence[QueryGroup], val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(train ids, val ids) that never move: query ``i`` of a group draws ``u_i`` from a stream of its own.
+
+    Every (kind, K) group has its own stream, seeded by ``seed``, and its queries only
+    ever get appended, so a query keeps its ``u`` and its side as the dataset grows: the
+    validation set of a later fit contains that of an earlier one.  At least one query
+    lands on each side when there are two or more.
+    """
+    draws = [
+        np.random.default_rng([seed, 0 if g.kind == "ranking" else 1, int(g.rows.shape[1])]).random(len(g.rows))
+        for g in groups
+    ]
+    u = np.concatenate(draws) if draws else np.zeros(0)
+    n = len(u)
+    if n < 1:
+        raise ValueError("the preference dataset has no labels to fit")
+    is_val = u < val_fraction
+    if val_fraction > 0 and n >= 2:
+        if not is_val.any():
+            is_val[int(np.argmin(u))] = True
+        if is_val.all():
+            is_val[int(np.argmax(u))] = False
+    else:
+        is_val[:] = False
+    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+
 # --------------------------------------------------------------------------- training
 
 
@@ -405,15 +432,23 @@ def fit_ensemble(
     preprocess: Preprocess,
     rng: np.random.Generator,
     eval_chunk: int | None = None,
+    split_seed: int = 0,
 ) -> tuple[dict, list[QueryGroup], np.ndarray]:
-    """Fit every member (own bootstrap resample) on all labels.  Returns (metrics, groups, val ids)."""
+    """Fit every member (own bootstrap resample) on all labels.  Returns (metrics, groups, val ids).
+
+    ``config.val_split`` picks the validation queries: ``resample`` from ``rng``, ``fixed``
+    with :func:`fixed_split` and ``split_seed``.
+    """
     if mode not in MODES:
         raise ConfigError("mode", mode, f"one of {list(MODES)}")
     start = time.perf_counter()
     cache.update(dataset)
     groups = build_groups(dataset, cache)
     n = int(_offsets(groups)[-1])
-    train_ids, val_ids = split_queries(n, config.val_fraction, rng)
+    if config.val_split == "fixed":
+        train_ids, val_ids = fixed_split(groups, config.val_fraction, split_seed)
+    else:
+        train_ids, val_ids = split_queries(n, config.val_fraction, rng)
     results = []
     for member in members:
         boot = rng.choice(train_ids, size=len(train_ids), replace=True)

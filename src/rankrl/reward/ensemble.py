@@ -132,8 +132,9 @@ class RewardModel:
             reinit: start every member from fresh parameters instead of the current
                 ones; None (the default) follows ``config.warm_start``.
 
-        Afterwards the normalisation is calibrated on the labelled frames.  ``heldout = (inputs, progress)`` adds ``kendall_tau`` between
-        predicted reward and progress on frames the caller kept out of training.
+        Afterwards the normalisation is calibrated on the labelled frames.
+        ``heldout = (inputs, progress)`` adds ``kendall_tau`` between predicted
+        reward and progress on frames the caller kept out of training.
 
         Returns metrics: ``train_loss``, ``val_loss`` (mean over members at their
         best epoch), ``val_accuracy`` (pairwise agreement of the ensemble with the

@@ -87,3 +87,25 @@ def test_cli_dry_run(tmp_path, capsys):
     assert not out.exists()
     assert main(["sweep", str(SWEEPS / "paper.yaml"), "--dry-run", "--set", "loop.k=3"]) == 2  # grid field
     assert "the grid sets" in capsys.readouterr().err
+
+
+def test_dry_run_marks_a_run_directory_with_other_settings(tmp_path):
+    from rankrl.config import TrainConfig
+    from rankrl.errors import ConfigError
+    from rankrl.rundir import prepare_run_dir
+    from rankrl.sweep.orchestrate import CONFLICT
+
+    spec = load_sweep(SWEEPS / "ablation-m1.yaml")
+    out = tmp_path / "runs"
+    first, second = spec.runs[0], spec.runs[1]
+    prepare_run_dir(first.run_dir(out), first.config_for(out))  # started with the sweep's settings
+    changed = apply_overrides(second.config_for(out), {"reward.lr": 1e-5})
+    prepare_run_dir(second.run_dir(out), changed)  # started with another learning rate
+    buffer = io.StringIO()
+    states = {run_id: state for run_id, state, _ in dry_run(spec, out, Console(file=buffer, width=200))}
+    assert states[first.run_id] == "new" and states[second.run_id] == CONFLICT
+    assert {s for r, s in states.items() if r not in (first.run_id, second.run_id)} == {"new"}
+    assert "would stop on them" in buffer.getvalue() and second.run_id in buffer.getvalue()
+    assert TrainConfig.load(second.run_dir(out) / "config.json").reward.lr == 1e-5  # the dry run changed nothing
+    with pytest.raises(ConfigError, match="reward.lr"):  # and the real sweep does refuse it
+        prepare_run_dir(second.run_dir(out), second.config_for(out))

@@ -21,7 +21,8 @@ from rankrl.sweep import execute
 from rankrl.sweep.display import SweepProgress, print_summary
 from rankrl.sweep.estimate import RunEstimate, estimate_run
 from rankrl.sweep.execute import CommandFactory, Runner, RunOutcome
-from rankrl.rundir import prepare_run_dir, run_state
+from rankrl.config import TrainConfig
+from rankrl.rundir import CONFIG_FILE, config_differences, prepare_run_dir, run_state
 from rankrl.sweep.spec import Resources, SweepSpec
 
 Backend = Literal["local", "ray"]
@@ -121,8 +122,27 @@ def _fmt_cost(c: Optional[float]) -> str:
     return "unknown" if c is None else f"${c:,.2f}"
 
 
+CONFLICT = "other settings"
+"""The dry run's state for a run directory started with another configuration (the sweep would stop on it)."""
+
+
+def _dry_state(run_dir: Path, cfg: TrainConfig) -> str:
+    """What :func:`run_sweep` would find in ``run_dir``: new, resumable, finished, or :data:`CONFLICT`."""
+    if not run_dir.exists():
+        return "new"
+    stored = run_dir / CONFIG_FILE
+    if stored.exists() and config_differences(TrainConfig.load(stored), cfg):
+        return CONFLICT
+    return run_state(run_dir)
+
+
 def estimate_sweep(spec: SweepSpec, out: Path) -> list[tuple[str, str, RunEstimate]]:
-    """``(run_id, state, estimate)`` per run; nothing is created or spent."""
+    """``(run_id, state, estimate)`` per run; nothing is created or spent.
+
+    ``state`` is what the sweep would find: ``new``, ``resumable``, ``finished``, or
+    :data:`CONFLICT` for a directory whose ``config.json`` differs from the sweep's
+    (the real sweep refuses to start while one exists).
+    """
     from rankrl.teachers import pricing
 
     prices_cache: dict[Optional[str], dict] = {}
@@ -132,9 +152,7 @@ def estimate_sweep(spec: SweepSpec, out: Path) -> list[tuple[str, str, RunEstima
         if run.config.teacher.kind == "openai" and file not in prices_cache:
             prices_cache[file] = pricing.load_prices(file)
         est = estimate_run(run.config, prices_cache.get(file))
-        run_dir = run.run_dir(out)
-        state = run_state(run_dir) if run_dir.exists() else "new"
-        rows.append((run.run_id, state, est))
+        rows.append((run.run_id, _dry_state(run.run_dir(out), run.config_for(out)), est))
     return rows
 
 
@@ -184,6 +202,10 @@ def dry_run(spec: SweepSpec, out: Path, console: Optional[Console] = None) -> li
         table.add_row("[bold]still to run", f"{len(remaining)} runs", "", "", *total(remaining))
     console.print(table)
     console.print(_by_configuration(spec, rows))
+    conflicts = [run_id for run_id, state, _ in rows if state == CONFLICT]
+    if conflicts:
+        console.print(f"[red]{len(conflicts)} run directories were started with other settings, and the sweep "
+                      f"would stop on them: {', '.join(conflicts)}.  Use another --out, or delete them.[/red]")
     sim = sum(1 for _, _, e in rows if e.queries and not e.paid)
     if sim:
         console.print(f"{sim} runs use the simulated teacher: no API requests, nothing spent.")

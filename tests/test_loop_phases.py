@@ -98,3 +98,34 @@ def test_warmup_trains_sac_on_the_state_entropy_reward(tmp_path, method):
     reference = gt if method == "oracle" else learned
     for batch in after:
         np.testing.assert_allclose(batch["reward"], stored(batch, reference), rtol=1e-5, atol=1e-6)
+
+
+def test_collect_reports_the_mean_return_of_the_episodes_that_ended(tmp_path):
+    # CartPole under a near-random policy falls within tens of steps, so one 200-step iteration holds several episodes.
+    cfg = tiny_config(**{"env.task": "cartpole", "env.init_states": "random", "loop.method": "oracle",
+                         "loop.total_steps": 400, "loop.steps_per_iteration": 200, "loop.warmup_iterations": 1,
+                         "eval.every_iterations": 100, "log.video_every": 0})
+    trainer = Trainer(cfg, tmp_path)
+    steps: list[tuple[float, bool]] = []
+    step = trainer.env.step
+
+    def spy(action):
+        out = step(action)
+        steps.append((float(out[1]), bool(out[2] or out[3])))
+        return out
+
+    trainer.env.step = spy
+    try:
+        line = trainer.collect()
+    finally:
+        trainer.close()
+    returns, current = [], 0.0
+    for reward, ended in steps:
+        current += reward
+        if ended:
+            returns.append(current)
+            current = 0.0
+    assert len(steps) == 200 and len(returns) >= 2
+    assert line["episodes"] == len(returns) + (0 if steps[-1][1] else 1)
+    assert line["episode_return"] == pytest.approx(np.mean(returns))
+    assert line["episode_return"] < sum(r for r, _ in steps)  # not the iteration's total, as before

@@ -192,12 +192,22 @@ class Trainer:
         return lambda obs: self.sac.act(obs, deterministic=deterministic)
 
     def collect(self) -> dict[str, float]:
-        """One fresh trajectory of ``steps_per_iteration`` steps into the buffer (Algorithm 1/4, line 2)."""
+        """One fresh trajectory of ``steps_per_iteration`` steps into the buffer (Algorithm 1/4, line 2).
+
+        When episodes end inside the iteration (CartPole falls, or a short
+        ``env.max_episode_steps``), the env is reset and collection goes on.  The
+        returned ``episode_return`` is then the mean over the episodes that ended in
+        the iteration (the one cut off by the iteration's end counts only when no
+        other ended), ``episode_success`` whether any of them succeeded, and
+        ``episodes`` how many began.
+        """
         cfg = self.cfg.loop
         episode_seed = self.seed * 100_000 + self.iteration
         with self.timer("env"):
             obs, _ = self.env.reset(seed=episode_seed)
         ret, success, progress = 0.0, 0.0, 0.0
+        ended_returns: list[float] = []
+        episodes = 1
         for t in range(cfg.steps_per_iteration):
             with self.timer("env"):
                 if self.env_step < cfg.random_steps:
@@ -214,10 +224,15 @@ class Trainer:
             progress = float(info["progress"])
             obs = next_obs
             if terminated or truncated:
+                ended_returns.append(ret)
+                ret = 0.0
                 if t + 1 < cfg.steps_per_iteration:
+                    episodes += 1
                     with self.timer("env"):
                         obs, _ = self.env.reset(seed=episode_seed + 7_919 * (t + 1))
-        return {"episode_return": ret, "episode_success": success, "episode_final_progress": progress}
+        mean_return = float(np.mean(ended_returns)) if ended_returns else ret
+        return {"episode_return": mean_return, "episode_success": success, "episode_final_progress": progress,
+                "episodes": float(episodes)}
 
     # ------------------------------------------------------------------ feedback
 

@@ -260,6 +260,18 @@ def test_a_fixed_split_keeps_every_query_on_its_side_as_the_dataset_grows():
     assert len(trainer.fixed_split([_ranking_group(5)], 0.0, seed=0)[1]) == 0
 
 
+@pytest.mark.parametrize("n, fraction, n_val", [(1, 0.2, 0), (2, 0.01, 1), (2, 0.99, 1), (10, 0.99, 9), (10, 0.0, 0)])
+def test_both_splits_keep_a_query_on_each_side_at_the_edges(n, fraction, n_val):
+    resampled = trainer.split_queries(n, fraction, np.random.default_rng(0))
+    fixed = trainer.fixed_split([_ranking_group(n)], fraction, seed=0)
+    for train_ids, val_ids in (resampled, fixed):
+        assert len(val_ids) == n_val and sorted(np.concatenate([train_ids, val_ids])) == list(range(n))
+    with pytest.raises(ValueError, match="no labels"):
+        trainer.split_queries(0, 0.2, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="no labels"):
+        trainer.fixed_split([], 0.2, seed=0)
+
+
 def test_fixed_split_fits_validate_on_the_same_queries_as_before(monkeypatch):
     seen = []
     real = trainer.train_member

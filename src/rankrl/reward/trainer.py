@@ -279,15 +279,18 @@ def _split_by_group(ids: np.ndarray, offsets: np.ndarray) -> list[tuple[int, np.
     ]
 
 
-def split_queries(n: int, val_fraction: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """(train ids, val ids): a random ``val_fraction`` of ``n`` queries, at least one each when n >= 2 and fraction > 0."""
+def _validation_size_bounds(n: int, val_fraction: float) -> tuple[int, int]:
+    """The fewest and most of ``n`` queries the validation side may hold: one query on each
+    side when there are two or more and ``val_fraction > 0``, else none in validation."""
     if n < 1:
         raise ValueError("the preference dataset has no labels to fit")
-    n_val = round(val_fraction * n)
-    if val_fraction > 0 and n >= 2:
-        n_val = min(max(n_val, 1), n - 1)
-    else:
-        n_val = 0
+    return (1, n - 1) if val_fraction > 0 and n >= 2 else (0, 0)
+
+
+def split_queries(n: int, val_fraction: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(train ids, val ids): a random ``val_fraction`` of ``n`` queries, at least one each when n >= 2 and fraction > 0."""
+    low, high = _validation_size_bounds(n, val_fraction)
+    n_val = min(max(round(val_fraction * n), low), high)
     perm = rng.permutation(n)
     return np.sort(perm[n_val:]), np.sort(perm[:n_val])
 
@@ -305,17 +308,12 @@ def fixed_split(groups: Sequence[QueryGroup], val_fraction: float, seed: int) ->
         for g in groups
     ]
     u = np.concatenate(draws) if draws else np.zeros(0)
-    n = len(u)
-    if n < 1:
-        raise ValueError("the preference dataset has no labels to fit")
-    is_val = u < val_fraction
-    if val_fraction > 0 and n >= 2:
-        if not is_val.any():
-            is_val[int(np.argmin(u))] = True
-        if is_val.all():
-            is_val[int(np.argmax(u))] = False
-    else:
-        is_val[:] = False
+    low, high = _validation_size_bounds(len(u), val_fraction)
+    is_val = (u < val_fraction) if high > 0 else np.zeros(len(u), dtype=bool)
+    if is_val.sum() < low:  # the queries with the smallest draws join it first
+        is_val[int(np.argmin(u))] = True
+    if is_val.sum() > high:  # and those with the largest leave it first
+        is_val[int(np.argmax(u))] = False
     return np.flatnonzero(~is_val), np.flatnonzero(is_val)
 
 

@@ -11,6 +11,7 @@ from rankrl.rl.entropy import (
     StateEntropyReward,
     intrinsic_batch,
     knn_distance,
+    knn_neighbour,
 )
 from rankrl.rl.sac import SAC
 
@@ -52,6 +53,17 @@ def test_knn_distance_matches_brute_force_and_skips_self(chunk):
     want = _brute_knn(buffer[idx].astype(np.float64), buffer.astype(np.float64), 5)
     np.testing.assert_allclose(got.numpy(), want, rtol=1e-4, atol=1e-4)
     assert (got.numpy() > 0).all()
+
+
+@pytest.mark.parametrize("chunk", [7, 64, 10_000])
+def test_knn_neighbour_names_the_row_at_that_distance(chunk):
+    rng = np.random.default_rng(3)
+    buffer = rng.normal(size=(300, 6))
+    idx = rng.choice(300, size=40, replace=False)
+    dist, rows = knn_neighbour(torch.from_numpy(buffer[idx]), torch.from_numpy(buffer), k=5, chunk=chunk)
+    d = np.sqrt(((buffer[idx][:, None, :] - buffer[None, :, :]) ** 2).sum(-1))
+    np.testing.assert_array_equal(rows.numpy(), np.argsort(d, axis=1)[:, 5])  # no ties among random normals
+    np.testing.assert_allclose(dist.numpy(), np.linalg.norm(buffer[idx] - buffer[rows.numpy()], axis=1), rtol=1e-6)
 
 
 def test_knn_distance_with_tiny_buffer_uses_largest_rank():

@@ -84,6 +84,16 @@ def knn_distance(batch_obs: Tensor, buffer_obs: Tensor, k: int, chunk: int = 819
     ``B x chunk`` instead of ``B x N``.  With fewer than k+1 buffer states the
     largest available neighbour rank is used.
     """
+    return knn_neighbour(batch_obs, buffer_obs, k, chunk)[0]
+
+
+@torch.no_grad()
+def knn_neighbour(batch_obs: Tensor, buffer_obs: Tensor, k: int, chunk: int = 8192) -> tuple[Tensor, Tensor]:
+    """(distance, buffer row) of each batch state's k-th nearest neighbour, as :func:`knn_distance` picks it.
+
+    The row lets an analysis ask *which* dimensions make a state novel
+    (``scripts/warmup_exploration.py``).
+    """
     if batch_obs.ndim != 2 or buffer_obs.ndim != 2 or batch_obs.shape[1] != buffer_obs.shape[1]:
         raise ValueError(
             f"knn_distance needs batch_obs [B, D] and buffer_obs [N, D]; got {tuple(batch_obs.shape)} "
@@ -95,11 +105,14 @@ def knn_distance(batch_obs: Tensor, buffer_obs: Tensor, k: int, chunk: int = 819
     rank = min(k + 1, n)  # 1-based rank of the neighbour we want
     x = batch_obs.to(buffer_obs.dtype)
     best = x.new_full((x.shape[0], 0), float("inf"))
+    best_rows = torch.zeros((x.shape[0], 0), dtype=torch.long, device=x.device)
     for start in range(0, n, chunk):
         d = torch.cdist(x, buffer_obs[start : start + chunk])
-        merged = torch.cat([best, d], dim=1)
-        best = merged.topk(min(rank, merged.shape[1]), dim=1, largest=False, sorted=True).values
-    return best[:, rank - 1]
+        rows = torch.arange(start, start + d.shape[1], device=x.device).expand(x.shape[0], -1)
+        merged, merged_rows = torch.cat([best, d], dim=1), torch.cat([best_rows, rows], dim=1)
+        top = merged.topk(min(rank, merged.shape[1]), dim=1, largest=False, sorted=True)
+        best, best_rows = top.values, merged_rows.gather(1, top.indices)
+    return best[:, rank - 1], best_rows[:, rank - 1]
 
 
 class StateEntropyReward:

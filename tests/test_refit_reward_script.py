@@ -1,23 +1,18 @@
 """scripts/refit_reward.py: it reads a run's checkpoint, prints the reward's order, refits, and leaves the run as it was."""
 
 import hashlib
-import importlib.util
 import re
 from pathlib import Path
 
 import pytest
 
 from loop_configs import tiny_config
+from script_loader import load_script
 from rankrl.loop import train
-
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "refit_reward.py"
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("refit_reward", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("refit_reward")
 
 
 def _digests(run_dir: Path) -> dict[str, str]:

@@ -1,6 +1,5 @@
 """scripts/warmup_exploration.py: which observation dimensions make warm-up states novel, and whether warm-up moved the object."""
 
-import importlib.util
 import re
 from pathlib import Path
 
@@ -8,16 +7,12 @@ import numpy as np
 import pytest
 
 from loop_configs import tiny_config
+from script_loader import load_script
 from rankrl.loop import train
-
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "warmup_exploration.py"
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("warmup_exploration", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("warmup_exploration")
 
 
 def test_novelty_goes_to_the_dimensions_that_vary_between_neighbours():

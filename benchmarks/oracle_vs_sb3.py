@@ -16,7 +16,7 @@ to first reach 50 % success (or, when one never does, the best success both
 reach), averaged over seeds: a ratio above 1 means rankrl needs fewer steps.
 
 Run:
-    python benchmarks/oracle_vs_sb3.py --quick          # Door Close, 2x256, 15k steps, one seed (~10 min on 2 cores)
+    python benchmarks/oracle_vs_sb3.py --quick          # Door Close, paper sizes, 15k steps, one seed (~30 min on one core)
     python benchmarks/oracle_vs_sb3.py --task drawer-open --init-states fixed --steps 40000 --seeds 0 1
     python benchmarks/oracle_vs_sb3.py --ours runs/diagnose/base/drawer-open/oracle/seed0   # reuse a finished Oracle run
 
@@ -112,7 +112,8 @@ def compare(ours: list[dict[str, float]], theirs: list[dict[str, float]]) -> tup
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--quick", action="store_true", help="Door Close, quickstart sizes, 15,000 steps, seed 0")
+    p.add_argument("--quick", action="store_true",
+                   help="Door Close, paper sizes (3x256, batch 512, 18 warm-up iterations), 15,000 steps, seed 0")
     p.add_argument("--task", default="drawer-open")
     p.add_argument("--init-states", default="fixed", choices=("random", "mt1", "fixed"))
     p.add_argument("--preset", default="quickstart", help="sizes of both learners: quickstart (2x256, batch 256) or paper (3x256, 512)")
@@ -124,7 +125,9 @@ def main() -> None:
                    help="finished rankrl Oracle run directories to compare against instead of training rankrl")
     args = p.parse_args()
     if args.quick:
-        args.task, args.steps, args.seeds, args.eval_every = "door-close", 15_000, [0], 2_500
+        # At quickstart sizes (2x256, 4 warm-up iterations) neither learner closed the door in
+        # 15k steps; at the paper's, rankrl's Oracle did by 10k (results/reproduce).
+        args.task, args.preset, args.steps, args.seeds, args.eval_every = "door-close", "paper", 15_000, [0], 2_500
     torch.set_num_threads(1)
 
     results = []
@@ -157,7 +160,7 @@ def main() -> None:
 
     print(f"\n{args.task} ({args.init_states} starts), {args.preset} sizes, {args.steps:,} steps")
     print(f"{'seed':>4} {'step':>7}  {'rankrl any/end':>15}  {'SB3 any/end':>12}")
-    ratios = []
+    ratios, bounds = [], []
     for seed, ours, theirs, t_ours, t_theirs in results:
         for a, b in zip(ours, theirs):
             print(f"{seed:>4} {int(a['env_step']):>7}  {a['success_rate']:>7.0%} /{a['success_rate_final']:>5.0%}"
@@ -168,8 +171,14 @@ def main() -> None:
         if level > 0 and s_ours is not None:
             # SB3 never reaching the level counts as needing the whole run.
             ratios.append((s_theirs if s_theirs is not None else args.steps) / s_ours)
+        elif steps_to(ours, 0.5) is not None and steps_to(theirs, 0.5) is None:
+            # No success level both reach: SB3 never succeeded.  A lower bound is all one can say.
+            bounds.append(args.steps / steps_to(ours, 0.5))
     if ratios:
         print(f"\nratio (SB3 steps / rankrl steps to the same success, mean over seeds): {np.mean(ratios):.2f}x")
+    elif bounds:
+        print(f"\nratio: SB3 never reached 50 % success in {args.steps:,} steps and rankrl did, so SB3 needs more "
+              f"than {min(bounds):.1f}x rankrl's steps (the lowest bound over seeds)")
     else:
         print("\nratio: undefined (rankrl reached no success level that SB3 also reached)")
 

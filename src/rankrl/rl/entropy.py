@@ -84,7 +84,7 @@ def knn_distance(batch_obs: Tensor, buffer_obs: Tensor, k: int, chunk: int = 819
     ``B x chunk`` instead of ``B x N``.  With fewer than k+1 buffer states the
     largest available neighbour rank is used.
     """
-    return knn_neighbour(batch_obs, buffer_obs, k, chunk)[0]
+    return _knn(batch_obs, buffer_obs, k, chunk, with_rows=False)[0]
 
 
 @torch.no_grad()
@@ -94,6 +94,14 @@ def knn_neighbour(batch_obs: Tensor, buffer_obs: Tensor, k: int, chunk: int = 81
     The row lets an analysis ask *which* dimensions make a state novel
     (``scripts/warmup_exploration.py``).
     """
+    distance, rows = _knn(batch_obs, buffer_obs, k, chunk, with_rows=True)
+    assert rows is not None
+    return distance, rows
+
+
+def _knn(batch_obs: Tensor, buffer_obs: Tensor, k: int, chunk: int, with_rows: bool) -> tuple[Tensor, Tensor | None]:
+    """The scan behind both: the k-th neighbour's distance, and its row only when asked
+    (the warm-up's reward, called at every update, needs no rows)."""
     if batch_obs.ndim != 2 or buffer_obs.ndim != 2 or batch_obs.shape[1] != buffer_obs.shape[1]:
         raise ValueError(
             f"knn_distance needs batch_obs [B, D] and buffer_obs [N, D]; got {tuple(batch_obs.shape)} "
@@ -105,14 +113,16 @@ def knn_neighbour(batch_obs: Tensor, buffer_obs: Tensor, k: int, chunk: int = 81
     rank = min(k + 1, n)  # 1-based rank of the neighbour we want
     x = batch_obs.to(buffer_obs.dtype)
     best = x.new_full((x.shape[0], 0), float("inf"))
-    best_rows = torch.zeros((x.shape[0], 0), dtype=torch.long, device=x.device)
+    best_rows = torch.zeros((x.shape[0], 0), dtype=torch.long, device=x.device) if with_rows else None
     for start in range(0, n, chunk):
         d = torch.cdist(x, buffer_obs[start : start + chunk])
-        rows = torch.arange(start, start + d.shape[1], device=x.device).expand(x.shape[0], -1)
-        merged, merged_rows = torch.cat([best, d], dim=1), torch.cat([best_rows, rows], dim=1)
+        merged = torch.cat([best, d], dim=1)
         top = merged.topk(min(rank, merged.shape[1]), dim=1, largest=False, sorted=True)
-        best, best_rows = top.values, merged_rows.gather(1, top.indices)
-    return best[:, rank - 1], best_rows[:, rank - 1]
+        best = top.values
+        if best_rows is not None:
+            rows = torch.arange(start, start + d.shape[1], device=x.device).expand(x.shape[0], -1)
+            best_rows = torch.cat([best_rows, rows], dim=1).gather(1, top.indices)
+    return best[:, rank - 1], None if best_rows is None else best_rows[:, rank - 1]
 
 
 class StateEntropyReward:

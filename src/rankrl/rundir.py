@@ -85,6 +85,12 @@ def config_differences(stored: TrainConfig, wanted: TrainConfig) -> list[str]:
     return diffs
 
 
+def stored_config_differences(run_dir: Path, cfg: TrainConfig) -> list[str]:
+    """:func:`config_differences` between the run directory's ``config.json`` and ``cfg``; [] when it has none."""
+    path = Path(run_dir) / CONFIG_FILE
+    return config_differences(TrainConfig.load(path), cfg) if path.exists() else []
+
+
 def prepare_run_dir(run_dir: Path, cfg: TrainConfig) -> RunState:
     """Create the run directory and its ``config.json`` (or check the existing one); return its state.
 
@@ -93,7 +99,7 @@ def prepare_run_dir(run_dir: Path, cfg: TrainConfig) -> RunState:
     run_dir = Path(run_dir)
     path = run_dir / CONFIG_FILE
     if path.exists():
-        diffs = config_differences(TrainConfig.load(path), cfg)
+        diffs = stored_config_differences(run_dir, cfg)
         if diffs:
             shown = "; ".join(diffs[:5]) + (f"; ... ({len(diffs)} fields)" if len(diffs) > 5 else "")
             raise ConfigError(

@@ -22,7 +22,7 @@ from rankrl.sweep.display import SweepProgress, print_summary
 from rankrl.sweep.estimate import RunEstimate, estimate_run
 from rankrl.sweep.execute import CommandFactory, Runner, RunOutcome
 from rankrl.config import TrainConfig
-from rankrl.rundir import CONFIG_FILE, config_differences, prepare_run_dir, run_state
+from rankrl.rundir import prepare_run_dir, run_state, stored_config_differences
 from rankrl.sweep.spec import Resources, SweepSpec
 
 Backend = Literal["local", "ray"]
@@ -130,10 +130,7 @@ def _dry_state(run_dir: Path, cfg: TrainConfig) -> str:
     """What :func:`run_sweep` would find in ``run_dir``: new, resumable, finished, or :data:`CONFLICT`."""
     if not run_dir.exists():
         return "new"
-    stored = run_dir / CONFIG_FILE
-    if stored.exists() and config_differences(TrainConfig.load(stored), cfg):
-        return CONFLICT
-    return run_state(run_dir)
+    return CONFLICT if stored_config_differences(run_dir, cfg) else run_state(run_dir)
 
 
 def estimate_sweep(spec: SweepSpec, out: Path) -> list[tuple[str, str, RunEstimate]]:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from rankrl.cli.bench import BENCHMARKS, find_benchmarks_dir, machine_info, run_all, to_markdown
+from rankrl.cli.bench import BENCHMARKS, find_benchmarks_dir, run_all, to_markdown
+from rankrl.provenance import machine_info
 from rankrl.config import ConfigError
 
 

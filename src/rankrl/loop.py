@@ -41,6 +41,7 @@ from rankrl.envs.tasks import prompt_cue
 from rankrl.evaluation import EvalResult, evaluate, write_video
 from rankrl.methods import method_spec
 from rankrl.progress import TrainProgress
+from rankrl.provenance import extend_history, provenance
 from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau, mode_for_method
 from rankrl.rl.entropy import StateEntropyReward, intrinsic_batch
 from rankrl.rl.sac import SAC
@@ -162,6 +163,7 @@ class Trainer:
         self.budget_notice_logged = False
 
         start_iteration = None
+        self.provenance: list[dict[str, Any]] = []
         self.resume_notes: list[str] = []
         if resume:
             ckpt, skipped = resume_point(self.run_dir)
@@ -177,6 +179,7 @@ class Trainer:
             self.resume_notes = [f"skipped incomplete checkpoint {s}" for s in skipped]
             self._restore(ckpt)
             start_iteration = self.iteration
+        self.provenance = extend_history(self.provenance, provenance())
         self.log = RunLog(self.run_dir, cfg.log, cfg.to_dict(), resume_iteration=start_iteration)
 
     def _reward_scale(self) -> float:
@@ -410,6 +413,7 @@ class Trainer:
             "reward_fitted": self.reward_fitted,
             "reward_metrics": self.reward_metrics,
             "last_eval": None if self.last_eval is None else self.last_eval.row(0, 0),
+            "provenance": self.provenance,
         }
         if self.uses_teacher:
             state["reward_model"] = self.reward_model.state_dict()
@@ -434,6 +438,7 @@ class Trainer:
         self.timer.total.update(state["timer"])
         self.reward_fitted = state["reward_fitted"]
         self.reward_metrics = state["reward_metrics"]
+        self.provenance = state.get("provenance", [])  # absent from checkpoints written before provenance
         if state["last_eval"] is not None:
             row = dict(state["last_eval"])
             self.last_eval = EvalResult(
@@ -498,7 +503,7 @@ class Trainer:
         return line
 
     def summary(self) -> dict[str, Any]:
-        """The run's ``summary.json``: final evaluation, teacher counters, label quality, timings."""
+        """The run's ``summary.json``: final evaluation, teacher counters, label quality, timings, provenance."""
         counters = self.teacher.counters() if self.teacher is not None else {}
         ev = self.last_eval
         return {
@@ -528,6 +533,7 @@ class Trainer:
             "budget_exhausted": bool(self.teacher.budget_exhausted) if self.teacher is not None else False,
             "teacher": counters,
             "wall_seconds": {p: round(self.timer.total.get(p, 0.0), 3) for p in PHASES},
+            "provenance": self.provenance,
         }
 
     def run(self, progress_bar: Optional[bool] = None) -> dict[str, Any]:

@@ -10,13 +10,13 @@ from __future__ import annotations
 import datetime as dt
 import importlib.util
 import json
-import os
-import platform
 import sys
 import time
 import traceback
 from pathlib import Path
 from typing import Any, Optional
+
+from rankrl.provenance import machine_info
 
 BENCHMARKS = ("sac", "render", "relabel", "teacher", "iteration", "frame_store", "reward")
 """In the order of the issue's table; each is benchmarks/<name>.py."""
@@ -31,27 +31,6 @@ def find_benchmarks_dir(start: Optional[Path] = None) -> Path:
         if (c / "sac.py").exists():
             return c
     raise FileNotFoundError("benchmarks/ not found: run `rankrl bench` from the rankrl checkout")
-
-
-def machine_info() -> dict[str, Any]:
-    import torch
-
-    info = {
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "cpus": os.cpu_count(),
-        "torch": torch.__version__,
-        "torch_threads": torch.get_num_threads(),
-        "cuda": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
-    }
-    try:
-        import mujoco
-
-        info["mujoco"] = mujoco.__version__
-    except ImportError:
-        pass
-    return info
 
 
 def _load(path: Path) -> Any:

@@ -19,6 +19,7 @@ Run:
     python benchmarks/oracle_vs_sb3.py --quick          # Door Close, paper sizes, 15k steps, one seed (~30 min on one core)
     python benchmarks/oracle_vs_sb3.py --task drawer-open --init-states fixed --steps 40000 --seeds 0 1
     python benchmarks/oracle_vs_sb3.py --ours runs/diagnose/base/drawer-open/oracle/seed0   # reuse a finished Oracle run
+    python benchmarks/oracle_vs_sb3.py --ours results/reproduce/door-close/oracle/seed0 --steps 50000   # its first 50k steps
 
 ``--ours DIR`` takes rankrl's curve from a finished Oracle run (its config.json sets the
 task, starts, sizes, steps, seed and evaluation) and trains only SB3 to match.
@@ -117,7 +118,9 @@ def main() -> None:
     p.add_argument("--task", default="drawer-open")
     p.add_argument("--init-states", default="fixed", choices=("random", "mt1", "fixed"))
     p.add_argument("--preset", default="quickstart", help="sizes of both learners: quickstart (2x256, batch 256) or paper (3x256, 512)")
-    p.add_argument("--steps", type=int, default=40_000)
+    p.add_argument("--steps", type=int, default=None,
+                   help="environment steps (default 40,000; with --ours, the run's own, and a smaller value "
+                        "compares only the run's first STEPS steps)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0])
     p.add_argument("--eval-every", type=int, default=5_000)
     p.add_argument("--eval-episodes", type=int, default=10)
@@ -128,14 +131,21 @@ def main() -> None:
         # At quickstart sizes (2x256, 4 warm-up iterations) neither learner closed the door in
         # 15k steps; at the paper's, rankrl's Oracle did by 10k (results/reproduce).
         args.task, args.preset, args.steps, args.seeds, args.eval_every = "door-close", "paper", 15_000, [0], 2_500
+    elif args.steps is None and not args.ours:
+        args.steps = 40_000
     torch.set_num_threads(1)
 
     results = []
+    cap = args.steps
     for run in args.ours or []:
         cfg = TrainConfig.load(run / "config.json")
         if cfg.loop.method != "oracle" or not (run / "summary.json").is_file():
             raise SystemExit(f"--ours {run}: not a finished Oracle run")
-        ours = read_eval(run)
+        if cap is not None:
+            if cap > cfg.loop.total_steps:
+                raise SystemExit(f"--steps {cap:,}: {run} ran only {cfg.loop.total_steps:,} steps")
+            cfg = apply_overrides(cfg, {"loop.total_steps": cap})
+        ours = [row for row in read_eval(run) if row["env_step"] <= cfg.loop.total_steps]
         t0 = time.perf_counter()
         theirs = sb3_curve(cfg)
         args.task, args.init_states, args.preset, args.steps = cfg.env.task, cfg.env.init_states, cfg.preset, cfg.loop.total_steps

@@ -100,3 +100,18 @@ def extend_history(history: list[dict[str, Any]], current: dict[str, Any]) -> li
     if history and same_software(history[-1], current):
         return list(history)
     return [*history, current]
+
+
+def code_label(history: Optional[list[dict[str, Any]]]) -> str:
+    """The commits a run was trained at, short and in order: ``"3f2a9c1d0b7e"``, ``"3f2a9c1d0b7e+dirty -> 8e1f..."``.
+
+    ``""`` for a run without provenance (written before it was recorded) and
+    ``"unknown"`` for a stretch trained outside a git checkout.
+    """
+    labels: list[str] = []
+    for entry in history or []:
+        git = entry.get("git")
+        label = "unknown" if not git else git["commit"][:12] + ("+dirty" if git.get("dirty") else "")
+        if not labels or labels[-1] != label:
+            labels.append(label)
+    return " -> ".join(labels)

@@ -29,6 +29,7 @@ def write_run(
     cost: float = 0.0,
     pairwise_accuracy: Optional[float] = None,
     finished: bool = True,
+    provenance: Optional[list[dict]] = None,
 ) -> Path:
     """One run directory: config.json, eval.csv and (when finished) summary.json."""
     run_dir = root / f"{task}-{method}-k{k}-m{m}-{sampling}-s{seed}"
@@ -52,5 +53,7 @@ def write_run(
             "label_pairwise_accuracy": pairwise_accuracy, "label_top1_accuracy": pairwise_accuracy,
             "reward_kendall_tau": None, "wall_seconds": {"env": 1.0},
         }
+        if provenance is not None:
+            summary["provenance"] = provenance
         (run_dir / "summary.json").write_text(json.dumps(summary))
     return run_dir

@@ -235,3 +235,25 @@ def test_discovery_ignores_files_inside_runs_and_foreign_configs(runs_dir):
     (runs_dir / "tool" / "config.json").write_text('{"editor": "vim"}')
     after = load_run_dirs(runs_dir)
     assert len(after.runs) == len(before) and len(after.unfinished) == 1
+
+
+def test_each_run_names_the_commits_it_was_trained_at(tmp_path):
+    def entry(commit, dirty=False):
+        return {"git": {"commit": commit * 40, "dirty": dirty}, "packages": {}, "python": "3.11"}
+
+    root = tmp_path / "runs"
+    write_run(root, "drawer-open", "oracle", 0, 1.0, provenance=[entry("a")])
+    write_run(root, "drawer-open", "oracle", 1, 1.0, provenance=[entry("a"), entry("b", dirty=True)])
+    write_run(root, "drawer-open", "oracle", 2, 1.0, provenance=[{"git": None, "packages": {}, "python": "3.11"}])
+    write_run(root, "drawer-open", "oracle", 3, 1.0)  # written before runs recorded their code
+    out = tmp_path / "report"
+    build_report(load_run_dirs(root), out, bootstrap_reps=100)
+
+    runs = pd.read_csv(out / "runs.csv", keep_default_na=False).set_index("seed")
+    assert runs.loc[0, "code"] == "a" * 12
+    assert runs.loc[1, "code"] == f"{'a' * 12} -> {'b' * 12}+dirty"
+    assert runs.loc[2, "code"] == "unknown"
+    assert runs.loc[3, "code"] == ""
+    header = (out / "report.md").read_text().split("## ")[0]
+    assert f"`{'a' * 12}` (1)" in header and "`unknown` (1)" in header
+    assert "1 older run does not record it" in header

@@ -114,11 +114,25 @@ def _header(ctx: _Context) -> str:
     ]
     if ctx.base is not None:
         lines.append(f"Labels omit M where it is {ctx.base} (the most common M) and sampling where it is uniform.\n")
+    if "code" in ctx.runs:
+        lines.append(_code_line(ctx.runs["code"].fillna("")))
     unfinished = ctx.results.unfinished
     if unfinished:
         shown = ", ".join(f"`{u}`" for u in unfinished[:10]) + (" ..." if len(unfinished) > 10 else "")
         lines.append(f"{len(unfinished)} unfinished runs are not included: {shown}\n")
     return "\n".join(lines)
+
+
+def _code_line(codes: pd.Series) -> str:
+    """Which commits trained the runs (``runs.csv`` names each run's), so a reader can rerun them."""
+    known = codes[codes != ""]
+    if known.empty:
+        return "No run records the code it was trained at (they predate `summary.json`'s provenance).\n"
+    counts = known.value_counts()
+    shown = ", ".join(f"`{code}` ({n})" for code, n in counts.items())
+    rest = len(codes) - len(known)
+    older = f"; {rest} older {'run does' if rest == 1 else 'runs do'} not record it" if rest else ""
+    return f"Code: the runs were trained at {shown}{older} (per run in `runs.csv`, column `code`).\n"
 
 
 def _final_success(ctx: _Context) -> str:
@@ -274,7 +288,7 @@ def build_report(
                    paper)
 
     _csv_ints(runs[RESULT_COLUMNS + ["sampling"]]).to_csv(out / "final_success.csv", index=False)
-    extra = [c for c in METRIC_COLUMNS + ["run_dir"] if c in runs]
+    extra = [c for c in METRIC_COLUMNS + ["code", "run_dir"] if c in runs]
     _csv_ints(runs[RESULT_COLUMNS + ["sampling", "label"] + extra]).to_csv(out / "runs.csv", index=False)
     report.stats = run_comparisons(runs, comparisons, base)
     report.stats.to_csv(out / "stats.csv", index=False)

@@ -20,6 +20,7 @@ import pandas as pd
 from rankrl.config import METHODS, SAMPLINGS
 from rankrl.errors import ConfigError
 from rankrl.methods import LISTWISE, QUERYLESS
+from rankrl.provenance import code_label
 from rankrl.sweep.spec import config_key
 from rankrl.task_names import short_name
 
@@ -137,6 +138,7 @@ def _run_row(run_dir: Path, success_key: str) -> tuple[dict, pd.DataFrame]:
         "seed": loop["seed"],
         "final_success": np.nan if success is None else float(success),
         "sampling": loop.get("sampling", "uniform"),
+        "code": code_label(summary.get("provenance")),
         "run_dir": str(run_dir),
     }
     for column in METRIC_COLUMNS:

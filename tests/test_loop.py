@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from loop_configs import tiny_config
 from rankrl.checkpoint import latest_checkpoint
@@ -164,3 +165,21 @@ def test_sac_sees_rewards_divided_by_their_bound(tmp_path, method, scale):
         assert np.abs(got).max() <= 1.0 + 1e-6
     # every reward SAC saw is a stored reward times the factor
     assert np.isin(np.round(got / factor, 4), np.round(rewards, 4)).all()
+
+
+def test_evaluating_more_often_does_not_change_training(tmp_path):
+    # Evaluation has its own env and seeds, and the deterministic policy draws no
+    # randomness, so how often a run is evaluated must not move what it learns.
+    weights = []
+    for every in (1, 100):
+        cfg = tiny_config(**{"eval.every_iterations": every, "loop.total_steps": 400, "log.video_every": 0})
+        trainer = Trainer(cfg, tmp_path / f"every{every}")
+        try:
+            for _ in range(cfg.iterations):
+                trainer.step_iteration()
+            weights.append({k: v.clone() for k, v in trainer.sac.actor.state_dict().items()})
+        finally:
+            trainer.close()
+    assert weights[0].keys() == weights[1].keys()
+    for name in weights[0]:
+        assert torch.equal(weights[0][name], weights[1][name]), name

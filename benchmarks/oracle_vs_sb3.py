@@ -23,11 +23,23 @@ Run:
 
 ``--ours DIR`` takes rankrl's curve from a finished Oracle run (its config.json sets the
 task, starts, sizes, steps, seed and evaluation) and trains only SB3 to match.
+
+SB3's curves are kept in ``--sb3-cache`` (default runs/sb3-curves), one CSV per
+configuration, and reused by any later call with the same settings.  A 100k-step
+SB3 run at the paper's sizes takes about 2 h on one core, so it can run beside
+rankrl's instead of after it:
+
+    python benchmarks/oracle_vs_sb3.py --sb3-only --ours runs/mt1/drawer-open/oracle/seed0   # while that run trains
+    python benchmarks/oracle_vs_sb3.py --ours runs/mt1/drawer-open/oracle/seed0              # once it has finished
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import csv
+import hashlib
+import json
 import os
 import tempfile
 import time
@@ -97,6 +109,70 @@ def sb3_curve(cfg: Any) -> list[dict[str, float]]:
     return rows
 
 
+SB3_CURVE_COLUMNS = ("env_step", "success_rate", "success_rate_final", "mean_return")
+
+
+def sb3_settings(cfg: Any) -> dict[str, Any]:
+    """Every setting :func:`sb3_curve` reads but the run's length.
+
+    SB3's SAC with constant learning rates does not look at ``total_timesteps``
+    before the run ends, so a longer run's first N steps are the N-step run.
+    """
+    s = cfg.sac
+    return {
+        "task": cfg.env.task, "env": dataclasses.asdict(cfg.env), "seed": cfg.loop.seed,
+        "buffer_capacity": cfg.loop.buffer_capacity, "steps_per_iteration": cfg.loop.steps_per_iteration,
+        "eval_every_iterations": cfg.eval.every_iterations, "eval_episodes": cfg.eval.episodes,
+        "lr": s.actor_lr, "batch_size": s.batch_size, "tau": s.tau, "gamma": s.gamma,
+        "updates_per_step": s.updates_per_step, "hidden": list(s.hidden),
+    }
+
+
+def _curve_stem(cfg: Any) -> str:
+    digest = hashlib.sha256(json.dumps(sb3_settings(cfg), sort_keys=True).encode()).hexdigest()[:12]
+    return f"{cfg.env.task}-{cfg.env.init_states}-seed{cfg.loop.seed}-{digest}"
+
+
+def sb3_curve_path(cache: Path, cfg: Any) -> Path:
+    """Where SB3's curve for ``cfg`` is kept: task, starts, seed, a hash of the other settings, steps."""
+    return cache / f"{_curve_stem(cfg)}-{cfg.loop.total_steps}.csv"
+
+
+def find_cached_curve(cache: Path, cfg: Any) -> Path | None:
+    """The shortest cached curve with ``cfg``'s settings that covers ``cfg.loop.total_steps``, or None."""
+    covering = []
+    for path in cache.glob(f"{_curve_stem(cfg)}-*.csv"):
+        steps = path.stem.rsplit("-", 1)[1]
+        if steps.isdigit() and int(steps) >= cfg.loop.total_steps:
+            covering.append((int(steps), path))
+    return min(covering)[1] if covering else None
+
+
+def cached_sb3_curve(cfg: Any, cache: Path | None) -> tuple[list[dict[str, float]], Path | None]:
+    """SB3's curve for ``cfg`` and the cached file it came from (None: trained now).
+
+    A cached longer run serves a shorter one, cut at ``cfg.loop.total_steps``.  A
+    newly trained curve is written to a temporary file and renamed, so a killed
+    run leaves no partial curve to be mistaken for a finished one.
+    """
+    found = find_cached_curve(cache, cfg) if cache is not None else None
+    if found is not None:
+        with found.open(newline="") as f:
+            rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        return [row for row in rows if row["env_step"] <= cfg.loop.total_steps], found
+    rows = sb3_curve(cfg)
+    if cache is not None:
+        path = sb3_curve_path(cache, cfg)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_suffix(".partial")
+        with partial.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=SB3_CURVE_COLUMNS, extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(rows)
+        partial.replace(path)
+    return rows, None
+
+
 def steps_to(curve: list[dict[str, float]], level: float, key: str = "success_rate") -> float | None:
     """The first evaluated step at which ``key`` reaches ``level``, or None."""
     return next((row["env_step"] for row in curve if row[key] >= level - 1e-9), None)
@@ -126,7 +202,15 @@ def main() -> None:
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--ours", type=Path, nargs="+", default=None,
                    help="finished rankrl Oracle run directories to compare against instead of training rankrl")
+    p.add_argument("--sb3-only", action="store_true",
+                   help="with --ours: train (and cache) only SB3's curves; the runs may still be training")
+    p.add_argument("--sb3-cache", type=Path, default=Path("runs/sb3-curves"),
+                   help="folder of SB3 curves reused across calls (default: runs/sb3-curves)")
+    p.add_argument("--no-cache", action="store_true", help="train SB3 afresh and keep nothing")
     args = p.parse_args()
+    if args.sb3_only and not args.ours:
+        p.error("--sb3-only needs --ours: the runs whose configs SB3 should match")
+    cache = None if args.no_cache else args.sb3_cache
     if args.quick:
         # At quickstart sizes (2x256, 4 warm-up iterations) neither learner closed the door in
         # 15k steps; at the paper's, rankrl's Oracle did by 10k (results/reproduce).
@@ -138,18 +222,32 @@ def main() -> None:
     results = []
     cap = args.steps
     for run in args.ours or []:
+        if not (run / "config.json").is_file():
+            raise SystemExit(f"--ours {run}: no config.json there (not a rankrl run directory)")
         cfg = TrainConfig.load(run / "config.json")
-        if cfg.loop.method != "oracle" or not (run / "summary.json").is_file():
-            raise SystemExit(f"--ours {run}: not a finished Oracle run")
+        if cfg.loop.method != "oracle":
+            raise SystemExit(f"--ours {run}: a {cfg.loop.method} run; the comparison needs an Oracle run")
+        if not args.sb3_only and not (run / "summary.json").is_file():
+            raise SystemExit(f"--ours {run}: not finished (no summary.json); --sb3-only trains SB3 meanwhile")
         if cap is not None:
             if cap > cfg.loop.total_steps:
                 raise SystemExit(f"--steps {cap:,}: {run} ran only {cfg.loop.total_steps:,} steps")
             cfg = apply_overrides(cfg, {"loop.total_steps": cap})
-        ours = [row for row in read_eval(run) if row["env_step"] <= cfg.loop.total_steps]
         t0 = time.perf_counter()
-        theirs = sb3_curve(cfg)
+        theirs, found = cached_sb3_curve(cfg, cache)
+        t_theirs = time.perf_counter() - t0
+        if found is not None:
+            print(f"SB3, seed {cfg.loop.seed}: curve read from {found}")
+        else:
+            kept = f", kept in {sb3_curve_path(cache, cfg)}" if cache is not None else ""
+            print(f"SB3, seed {cfg.loop.seed}: trained in {t_theirs:.0f} s{kept}")
+        if args.sb3_only:
+            continue
+        ours = [row for row in read_eval(run) if row["env_step"] <= cfg.loop.total_steps]
         args.task, args.init_states, args.preset, args.steps = cfg.env.task, cfg.env.init_states, cfg.preset, cfg.loop.total_steps
-        results.append((cfg.loop.seed, ours, theirs, float("nan"), time.perf_counter() - t0))
+        results.append((cfg.loop.seed, ours, theirs, float("nan"), t_theirs))
+    if args.sb3_only:
+        return
     for seed in ([] if args.ours else args.seeds):
         cfg = apply_overrides(
             get_preset(args.preset),
@@ -164,7 +262,7 @@ def main() -> None:
             t0 = time.perf_counter()
             ours = rankrl_curve(cfg, Path(tmp) / "run")
             t1 = time.perf_counter()
-        theirs = sb3_curve(cfg)
+        theirs, _ = cached_sb3_curve(cfg, cache)
         t2 = time.perf_counter()
         results.append((seed, ours, theirs, t1 - t0, t2 - t1))
 

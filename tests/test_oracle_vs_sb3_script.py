@@ -1,0 +1,179 @@
+"""benchmarks/oracle_vs_sb3.py: the comparison's arithmetic, its cache of SB3 curves, its errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from loop_configs import tiny_config
+from rankrl.config import apply_overrides
+from script_loader import load_script
+
+bench = load_script("oracle_vs_sb3", folder="benchmarks")
+
+
+def curve(*successes: float, every: int = 10_000) -> list[dict[str, float]]:
+    return [
+        {"env_step": float(every * (i + 1)), "success_rate": s, "success_rate_final": s, "mean_return": 0.0}
+        for i, s in enumerate(successes)
+    ]
+
+
+def oracle_config(**overrides):
+    return tiny_config(**{"loop.method": "oracle", "eval.every_iterations": 1, "eval.episodes": 1, **overrides})
+
+
+def test_steps_to_is_the_first_evaluation_at_the_level():
+    rows = curve(0.0, 0.4, 0.5, 1.0)
+    assert bench.steps_to(rows, 0.5) == 30_000
+    assert bench.steps_to(rows, 0.4) == 20_000
+    assert bench.steps_to(rows, 1.01) is None
+
+
+def test_compare_uses_fifty_percent_or_the_best_level_both_reach():
+    assert bench.compare(curve(0.0, 1.0), curve(0.0, 0.0, 0.6)) == (0.5, 20_000, 30_000)
+    # Neither reaches 50 %: the best both reach (0.3) decides.
+    assert bench.compare(curve(0.3, 0.4), curve(0.0, 0.3)) == (0.3, 10_000, 20_000)
+    assert bench.compare(curve(1.0), curve(0.0, 0.0)) == (0.0, None, None)
+
+
+class FakeSB3:
+    """Stands in for the two-hour SB3 training: counts calls, returns a curve of the config's length."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def __call__(self, cfg) -> list[dict[str, float]]:
+        self.calls += 1
+        every = cfg.eval.every_iterations * cfg.loop.steps_per_iteration
+        n = cfg.loop.total_steps // every
+        return curve(*[(i + 1) / n for i in range(n)], every=every)
+
+
+@pytest.fixture
+def fake_sb3(monkeypatch) -> FakeSB3:
+    fake = FakeSB3()
+    monkeypatch.setattr(bench, "sb3_curve", fake)
+    return fake
+
+
+def test_a_cached_curve_is_reused_instead_of_retrained(tmp_path, fake_sb3):
+    cfg = oracle_config()
+    first, found = bench.cached_sb3_curve(cfg, tmp_path)
+    assert found is None and fake_sb3.calls == 1
+    assert bench.sb3_curve_path(tmp_path, cfg).is_file()
+    second, found = bench.cached_sb3_curve(cfg, tmp_path)
+    assert fake_sb3.calls == 1 and found == bench.sb3_curve_path(tmp_path, cfg)
+    assert second == first
+
+
+def test_a_longer_cached_run_serves_a_shorter_one_but_not_the_reverse(tmp_path, fake_sb3):
+    long = oracle_config(**{"loop.total_steps": 600})
+    full, _ = bench.cached_sb3_curve(long, tmp_path)
+    short = apply_overrides(long, {"loop.total_steps": 300})
+    cut, found = bench.cached_sb3_curve(short, tmp_path)
+    assert fake_sb3.calls == 1 and found == bench.sb3_curve_path(tmp_path, long)
+    assert cut == [row for row in full if row["env_step"] <= 300]
+    longer = apply_overrides(long, {"loop.total_steps": 900})
+    bench.cached_sb3_curve(longer, tmp_path)
+    assert fake_sb3.calls == 2
+
+
+@pytest.mark.parametrize(
+    "change", [{"loop.seed": 1}, {"sac.batch_size": 64}, {"env.init_states": "mt1"}, {"eval.episodes": 3}]
+)
+def test_any_setting_sb3_reads_gets_its_own_curve(tmp_path, fake_sb3, change):
+    base = oracle_config()
+    bench.cached_sb3_curve(base, tmp_path)
+    changed = apply_overrides(base, change)
+    assert bench.sb3_curve_path(tmp_path, changed) != bench.sb3_curve_path(tmp_path, base)
+    bench.cached_sb3_curve(changed, tmp_path)
+    assert fake_sb3.calls == 2
+
+
+def test_a_settings_sb3_ignores_shares_the_curve(tmp_path, fake_sb3):
+    base = oracle_config()
+    bench.cached_sb3_curve(base, tmp_path)
+    bench.cached_sb3_curve(apply_overrides(base, {"sac.huber": not base.sac.huber}), tmp_path)
+    assert fake_sb3.calls == 1
+
+
+def test_a_killed_training_leaves_no_curve_behind(tmp_path, monkeypatch):
+    def killed(cfg):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench, "sb3_curve", killed)
+    with pytest.raises(KeyboardInterrupt):
+        bench.cached_sb3_curve(oracle_config(), tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_without_a_cache_nothing_is_written(tmp_path, fake_sb3, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    bench.cached_sb3_curve(oracle_config(), None)
+    bench.cached_sb3_curve(oracle_config(), None)
+    assert fake_sb3.calls == 2 and list(tmp_path.iterdir()) == []
+
+
+def write_run(path: Path, method: str = "oracle", finished: bool = True) -> Path:
+    path.mkdir(parents=True)
+    oracle_config(**{"loop.method": method}).save(path / "config.json")
+    (path / "eval.csv").write_text(
+        "env_step,iteration,success_rate,success_rate_final,mean_return,mean_final_progress,episodes\n"
+        + "".join(f"{100 * i},{i - 1},{s},{s},0,0,1\n" for i, s in enumerate([0.0, 0.0, 1.0, 1.0, 1.0, 1.0], 1))
+    )
+    if finished:
+        (path / "summary.json").write_text(json.dumps({}))
+    return path
+
+
+def run_main(monkeypatch, *argv: str) -> None:
+    monkeypatch.setattr("sys.argv", ["oracle_vs_sb3.py", *argv])
+    threads = torch.get_num_threads()
+    try:
+        bench.main()
+    finally:
+        torch.set_num_threads(threads)  # main() pins one thread; the rest of the suite keeps its own
+
+
+def test_sb3_only_trains_for_an_unfinished_run_and_the_comparison_reuses_it(tmp_path, fake_sb3, monkeypatch, capsys):
+    run = write_run(tmp_path / "run", finished=False)
+    cache = tmp_path / "cache"
+    run_main(monkeypatch, "--sb3-only", "--ours", str(run), "--sb3-cache", str(cache))
+    assert fake_sb3.calls == 1 and len(list(cache.glob("*.csv"))) == 1
+    with pytest.raises(SystemExit, match="not finished.*--sb3-only"):
+        run_main(monkeypatch, "--ours", str(run), "--sb3-cache", str(cache))
+    (run / "summary.json").write_text("{}")
+    capsys.readouterr()
+    run_main(monkeypatch, "--ours", str(run), "--sb3-cache", str(cache))
+    out = capsys.readouterr().out
+    assert fake_sb3.calls == 1 and "curve read from" in out
+    # rankrl first reaches 50 % at step 300; the fake SB3 (1/6, 2/6, ...) at step 300 too.
+    assert "ratio (SB3 steps / rankrl steps to the same success, mean over seeds): 1.00x" in out
+
+
+def test_bad_arguments_are_refused_with_the_reason(tmp_path, fake_sb3, monkeypatch):
+    with pytest.raises(SystemExit):
+        run_main(monkeypatch, "--sb3-only")
+    with pytest.raises(SystemExit, match="a pl run; the comparison needs an Oracle run"):
+        run_main(monkeypatch, "--ours", str(write_run(tmp_path / "pl", method="pl")))
+    with pytest.raises(SystemExit, match="no config.json"):
+        run_main(monkeypatch, "--ours", str(tmp_path / "missing"))
+    with pytest.raises(SystemExit, match="ran only 600"):
+        run_main(monkeypatch, "--ours", str(write_run(tmp_path / "oracle")), "--steps", "900")
+    assert fake_sb3.calls == 0
+
+
+def test_sb3_really_trains_and_its_curve_is_cached(tmp_path):
+    cfg = oracle_config(
+        **{"env.task": "cartpole", "loop.total_steps": 200, "env.max_episode_steps": 50, "sac.batch_size": 16}
+    )
+    rows, found = bench.cached_sb3_curve(cfg, tmp_path)
+    assert found is None
+    assert [row["env_step"] for row in rows] == [100.0, 200.0]
+    assert all(0.0 <= row["success_rate"] <= 1.0 for row in rows)
+    again, found = bench.cached_sb3_curve(cfg, tmp_path)
+    assert found is not None and again == rows

@@ -36,8 +36,8 @@ rankrl's instead of after it:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import csv
+import dataclasses
 import hashlib
 import json
 import os

@@ -74,6 +74,7 @@ def sb3_curve(cfg: Any) -> list[dict[str, float]]:
     eval_env = make_env(cfg.env.task, seed + EVAL_SEED_OFFSET, cfg.env, pool_seed=seed)
     every = cfg.eval.every_iterations * cfg.loop.steps_per_iteration
     rows: list[dict[str, float]] = []
+    started = time.perf_counter()
 
     class Evaluate(BaseCallback):
         def _on_step(self) -> bool:
@@ -84,6 +85,10 @@ def sb3_curve(cfg: Any) -> list[dict[str, float]]:
                     {"env_step": float(self.num_timesteps), "success_rate": r.success_rate,
                      "success_rate_final": r.success_rate_final, "mean_return": r.mean_return}
                 )
+                # a 100k-step run takes hours: one line per evaluation shows that it is alive
+                print(f"SB3, seed {seed}: {self.num_timesteps:,} / {cfg.loop.total_steps:,} steps, success "
+                      f"{r.success_rate:.0%} / {r.success_rate_final:.0%} (any step / end), return "
+                      f"{r.mean_return:,.0f}, {time.perf_counter() - started:,.0f} s", flush=True)
             return True
 
     model = SB3SAC(

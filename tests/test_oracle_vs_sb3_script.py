@@ -167,7 +167,7 @@ def test_bad_arguments_are_refused_with_the_reason(tmp_path, fake_sb3, monkeypat
     assert fake_sb3.calls == 0
 
 
-def test_sb3_really_trains_and_its_curve_is_cached(tmp_path):
+def test_sb3_really_trains_and_its_curve_is_cached(tmp_path, capsys):
     cfg = oracle_config(
         **{"env.task": "cartpole", "loop.total_steps": 200, "env.max_episode_steps": 50, "sac.batch_size": 16}
     )
@@ -175,5 +175,7 @@ def test_sb3_really_trains_and_its_curve_is_cached(tmp_path):
     assert found is None
     assert [row["env_step"] for row in rows] == [100.0, 200.0]
     assert all(0.0 <= row["success_rate"] <= 1.0 for row in rows)
+    progress = [line for line in capsys.readouterr().out.splitlines() if line.startswith("SB3, seed 0:")]
+    assert [line.split(":")[1].split(" steps")[0].strip() for line in progress] == ["100 / 200", "200 / 200"]
     again, found = bench.cached_sb3_curve(cfg, tmp_path)
     assert found is not None and again == rows

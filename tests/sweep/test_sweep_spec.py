@@ -162,3 +162,29 @@ def test_load_sweep_names_the_file(tmp_path):
         load_sweep(path)
     with pytest.raises(ConfigError, match="an existing YAML file"):
         load_sweep(tmp_path / "missing.yaml")
+
+
+def test_numbers_written_with_only_an_exponent_are_numbers(tmp_path):
+    # PyYAML alone reads 3e-4 as the string "3e-4" (YAML 1.1 wants a dot), which validation refuses
+    path = tmp_path / "lr.yaml"
+    path.write_text(
+        "preset: quickstart\noverrides: {sac.alpha_lr: 3e-4, sac.target_q_clip: 1E+9, sac.actor_lr: 1.5e-4}\n"
+        "grid: {tasks: [drawer-open], seeds: [0], methods: [oracle]}\n"
+    )
+    (cfg,) = [run.config for run in load_sweep(path).runs]
+    assert (cfg.sac.alpha_lr, cfg.sac.target_q_clip, cfg.sac.actor_lr) == (3e-4, 1e9, 1.5e-4)
+    path.write_text(path.read_text().replace("3e-4", "'3e-4'"))  # quoted, it stays text and is refused
+    with pytest.raises(ConfigError, match=r"sac.alpha_lr: '3e-4' \(expected a number"):
+        load_sweep(path)
+
+
+def test_set_values_are_yaml_with_exponent_floats_and_a_bad_one_is_named():
+    from rankrl.sweep.cli import _parse_set
+
+    assert _parse_set(["sac.alpha_lr=3e-4", "sac.init_alpha=1", "env.task=door-close", "sac.hidden=[64, 64]"]) == {
+        "sac.alpha_lr": 3e-4, "sac.init_alpha": 1, "env.task": "door-close", "sac.hidden": [64, 64]
+    }
+    with pytest.raises(ConfigError, match=r"--set sac.hidden: '\[64' \(expected a YAML value"):
+        _parse_set(["sac.hidden=[64"])
+    with pytest.raises(ConfigError, match="FIELD=VALUE"):
+        _parse_set(["sac.alpha_lr"])

@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from rankrl.errors import ConfigError
+from rankrl.errors import ConfigError, parse_error_line
 
 EPILOG = """\
 examples:
@@ -21,12 +21,17 @@ Rerunning the same command skips finished runs and resumes unfinished ones.
 
 
 def _parse_set(items: list[str]) -> dict[str, Any]:
+    from rankrl.sweep.spec import load_yaml
+
     overrides: dict[str, Any] = {}
     for item in items:
         if "=" not in item:
             raise ConfigError("--set", item, "FIELD=VALUE, e.g. teacher.kind=sim")
         key, text = item.split("=", 1)
-        overrides[key.strip()] = yaml.safe_load(text)
+        try:
+            overrides[key.strip()] = load_yaml(text)
+        except yaml.YAMLError as err:
+            raise ConfigError(f"--set {key.strip()}", text, f"a YAML value ({parse_error_line(err)})") from None
     return overrides
 
 

@@ -37,6 +37,27 @@ from rankrl.methods import LISTWISE, QUERYLESS
 from rankrl.rundir import config_differences
 from rankrl.task_names import resolve_task, short_name
 
+
+
+class _SweepLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading ``3e-4`` and ``1e9`` as numbers.
+
+    PyYAML follows YAML 1.1, where a float needs a dot, so ``alpha_lr: 3e-4``
+    would arrive as the string "3e-4" and fail validation.  YAML 1.2, and every
+    reader of Python or JSON, take it as a float.
+    """
+
+
+_SweepLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"), list("-+0123456789")
+)
+
+
+def load_yaml(text: str) -> Any:
+    """Parse sweep YAML (a file or a ``--set`` value) with exponent-only floats as numbers."""
+    return yaml.load(text, Loader=_SweepLoader)
+
+
 TOP_KEYS = ("name", "description", "preset", "out", "overrides", "grid", "resources", "max_retries")
 GRID_KEYS = ("tasks", "methods", "k", "m", "sampling", "seeds", "overrides")
 METHOD_KEYS = ("method", "k", "m", "sampling")
@@ -338,7 +359,7 @@ def load_sweep(path: str | Path, extra_overrides: Optional[dict[str, Any]] = Non
     if not path.is_file():
         raise ConfigError("sweep file", str(path), "an existing YAML file")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml(path.read_text())
     except yaml.YAMLError as err:
         raise ConfigError("sweep file", str(path), f"valid YAML ({parse_error_line(err)})") from None
     try:

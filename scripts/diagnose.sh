@@ -3,7 +3,9 @@
 # options towards Stable-Baselines3's, one change at a time, each in runs/diagnose/<factor>.
 # Rerunning skips finished runs and resumes unfinished ones.
 #   bash scripts/diagnose.sh            # all factors, one after another (about 15 min each on a free core)
-#   bash scripts/diagnose.sh mse clip   # only these
+#   bash scripts/diagnose.sh mse no-clip                # only these
+#   bash scripts/diagnose.sh mt1-starts+alpha-sb3       # factors joined by + apply together
+#   bash scripts/diagnose.sh --print mse                # print the sweep commands, run nothing
 set -euo pipefail
 cd "$(dirname "$0")/.."
 declare -A FACTORS=(
@@ -18,10 +20,19 @@ declare -A FACTORS=(
   [no-critic-reset]="--set loop.critic_reset=false"
   [no-warmup]="--set loop.warmup_iterations=0"
 )
+# every SB3 default at once: no clip on unscaled rewards, MSE, target every step, its alpha, no PEBBLE warm-up or reset
+FACTORS[sb3-options]="${FACTORS[no-clip]} ${FACTORS[mse]} ${FACTORS[target-every-step]} ${FACTORS[alpha-sb3]} ${FACTORS[no-critic-reset]} ${FACTORS[no-warmup]}"
+RUN=(python3 -m rankrl sweep sweeps/diagnose-drawer.yaml)
+if [ "${1:-}" = --print ]; then RUN=(echo "${RUN[@]}"); shift; fi
 ORDER=(base scale-none random-starts mt1-starts no-clip mse target-every-step alpha-sb3 no-critic-reset no-warmup)
 [ $# -gt 0 ] && ORDER=("$@")
-for factor in "${ORDER[@]}"; do
-  [ -n "${FACTORS[$factor]+x}" ] || { echo "unknown factor $factor (choices: ${!FACTORS[*]})" >&2; exit 2; }
+for run in "${ORDER[@]}"; do
+  sets=""
+  IFS=+ read -ra parts <<< "$run"
+  for factor in "${parts[@]}"; do
+    [ -n "${FACTORS[$factor]+x}" ] || { echo "unknown factor $factor (choices: ${!FACTORS[*]})" >&2; exit 2; }
+    sets="$sets ${FACTORS[$factor]}"
+  done
   # shellcheck disable=SC2086
-  python3 -m rankrl sweep sweeps/diagnose-drawer.yaml --out "runs/diagnose/$factor" ${FACTORS[$factor]}
+  "${RUN[@]}" --out "runs/diagnose/$run" $sets
 done

@@ -192,6 +192,22 @@ def compare(ours: list[dict[str, float]], theirs: list[dict[str, float]]) -> tup
     return level, steps_to(ours, level), steps_to(theirs, level)
 
 
+def run_seconds(run: Path) -> float | None:
+    """The training time a finished run's summary.json records (the sum of its phases), if any."""
+    try:
+        return float(sum(json.loads((run / "summary.json").read_text())["wall_seconds"].values()))
+    except (OSError, KeyError, ValueError, AttributeError):
+        return None
+
+
+def _seconds(value: float | None, unknown: str = "time not recorded") -> str:
+    return unknown if value is None else f"{value:,.0f} s"
+
+
+def _steps(value: float | None) -> str:
+    return "never" if value is None else f"{int(value):,}"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true",
@@ -250,7 +266,7 @@ def main() -> None:
             continue
         ours = [row for row in read_eval(run) if row["env_step"] <= cfg.loop.total_steps]
         args.task, args.init_states, args.preset, args.steps = cfg.env.task, cfg.env.init_states, cfg.preset, cfg.loop.total_steps
-        results.append((cfg.loop.seed, ours, theirs, float("nan"), t_theirs))
+        results.append((cfg.loop.seed, ours, theirs, run_seconds(run), None if found is not None else t_theirs))
     if args.sb3_only:
         return
     for seed in ([] if args.ours else args.seeds):
@@ -279,8 +295,8 @@ def main() -> None:
             print(f"{seed:>4} {int(a['env_step']):>7}  {a['success_rate']:>7.0%} /{a['success_rate_final']:>5.0%}"
                   f"  {b['success_rate']:>5.0%} /{b['success_rate_final']:>5.0%}")
         level, s_ours, s_theirs = compare(ours, theirs)
-        print(f"     seed {seed}: {t_ours:.0f} s rankrl, {t_theirs:.0f} s SB3; steps to {level:.0%} success: "
-              f"rankrl {s_ours}, SB3 {s_theirs}")
+        print(f"     seed {seed}: rankrl {_seconds(t_ours)}, SB3 {_seconds(t_theirs, 'read from the cache')}; "
+              f"steps to {level:.0%} success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}")
         if level > 0 and s_ours is not None:
             # SB3 never reaching the level counts as needing the whole run.
             ratios.append((s_theirs if s_theirs is not None else args.steps) / s_ours)

@@ -146,11 +146,12 @@ def test_sb3_only_trains_for_an_unfinished_run_and_the_comparison_reuses_it(tmp_
     assert fake_sb3.calls == 1 and len(list(cache.glob("*.csv"))) == 1
     with pytest.raises(SystemExit, match="not finished.*--sb3-only"):
         run_main(monkeypatch, "--ours", str(run), "--sb3-cache", str(cache))
-    (run / "summary.json").write_text("{}")
+    (run / "summary.json").write_text(json.dumps({"wall_seconds": {"sac": 1200.4, "eval": 34.2}}))
     capsys.readouterr()
     run_main(monkeypatch, "--ours", str(run), "--sb3-cache", str(cache))
     out = capsys.readouterr().out
     assert fake_sb3.calls == 1 and "curve read from" in out
+    assert "seed 0: rankrl 1,235 s, SB3 read from the cache; steps to 50% success: rankrl 300, SB3 300" in out
     # rankrl first reaches 50 % at step 300; the fake SB3 (1/6, 2/6, ...) at step 300 too.
     assert "ratio (SB3 steps / rankrl steps to the same success, mean over seeds): 1.00x" in out
 

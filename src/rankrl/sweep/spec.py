@@ -38,7 +38,6 @@ from rankrl.rundir import config_differences
 from rankrl.task_names import resolve_task, short_name
 
 
-
 class _SweepLoader(yaml.SafeLoader):
     """PyYAML's safe loader, reading ``3e-4`` and ``1e9`` as numbers.
 

@@ -19,12 +19,17 @@ declare -A FACTORS=(
   [alpha-sb3]="--set sac.init_alpha=1.0 --set sac.alpha_lr=3e-4"
   [no-critic-reset]="--set loop.critic_reset=false"
   [no-warmup]="--set loop.warmup_iterations=0"
+  [step-updates]="--set loop.update_schedule=step"
+  [no-grad-clip]="--set sac.grad_clip=1e9"
 )
 # every SB3 default at once: no clip on unscaled rewards, MSE, target every step, its alpha, no PEBBLE warm-up or reset
 FACTORS[sb3-options]="${FACTORS[no-clip]} ${FACTORS[mse]} ${FACTORS[target-every-step]} ${FACTORS[alpha-sb3]} ${FACTORS[no-critic-reset]} ${FACTORS[no-warmup]}"
+# and SB3's loop too: an update after every step, no gradient clipping
+FACTORS[sb3-all]="${FACTORS[sb3-options]} ${FACTORS[step-updates]} ${FACTORS[no-grad-clip]}"
 RUN=(python3 -m rankrl sweep sweeps/diagnose-drawer.yaml)
 if [ "${1:-}" = --print ]; then RUN=(echo "${RUN[@]}"); shift; fi
-ORDER=(base scale-none random-starts mt1-starts no-clip mse target-every-step alpha-sb3 no-critic-reset no-warmup)
+ORDER=(base scale-none random-starts mt1-starts no-clip mse target-every-step alpha-sb3 no-critic-reset no-warmup
+       step-updates no-grad-clip)
 [ $# -gt 0 ] && ORDER=("$@")
 for run in "${ORDER[@]}"; do
   sets=""

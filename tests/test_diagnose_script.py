@@ -13,7 +13,7 @@ from rankrl.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 FACTORS = ("base scale-none random-starts mt1-starts no-clip mse target-every-step alpha-sb3 no-critic-reset "
-           "no-warmup sb3-options").split()
+           "no-warmup step-updates no-grad-clip sb3-options sb3-all").split()
 
 
 def printed(*factors: str) -> list[list[str]]:
@@ -42,6 +42,10 @@ def test_every_factor_is_a_sweep_that_loads_and_changes_what_it_names():
     assert (sb3.sac.target_q_clip, sb3.loop.reward_scale, sb3.sac.huber, sb3.sac.target_update_every) == (
         1e9, "none", False, 1)
     assert (sb3.loop.critic_reset, sb3.loop.warmup_iterations, sb3.sac.alpha_lr) == (False, 0, 3e-4)
+    assert (sb3.loop.update_schedule, sb3.sac.grad_clip) == ("iteration", 10.0)  # published runs: keep its meaning
+    everything = configs["runs/diagnose/sb3-all"]
+    assert (everything.loop.update_schedule, everything.sac.grad_clip, everything.sac.huber) == ("step", 1e9, False)
+    assert configs["runs/diagnose/step-updates"].loop.update_schedule == "step"
 
 
 def test_factors_joined_by_plus_apply_together_in_their_own_directory():

@@ -129,3 +129,79 @@ def test_collect_reports_the_mean_return_of_the_episodes_that_ended(tmp_path):
     assert line["episodes"] == len(returns) + (0 if steps[-1][1] else 1)
     assert line["episode_return"] == pytest.approx(np.mean(returns))
     assert line["episode_return"] < sum(r for r, _ in steps)  # not the iteration's total, as before
+
+
+def _update_times(trainer: Trainer) -> list[int]:
+    """Spy on SAC's updates: the buffer's size at each one."""
+    times: list[int] = []
+    update = trainer.sac.update
+
+    def spy(batch):
+        times.append(trainer.buffer.size)
+        update(batch)
+
+    trainer.sac.update = spy
+    return times
+
+
+@pytest.mark.parametrize("rate", [1.0, 0.5])
+def test_the_step_schedule_learns_after_every_step(tmp_path, rate):
+    # An Oracle without warm-up: 3 iterations of 50 steps, learning from the 32nd transition on.
+    cfg = tiny_config(**{"loop.method": "oracle", "loop.update_schedule": "step", "sac.updates_per_step": rate,
+                         "loop.total_steps": 150, "loop.steps_per_iteration": 50, "loop.warmup_iterations": 0,
+                         "eval.every_iterations": 100, "log.video_every": 0})
+    trainer = Trainer(cfg, tmp_path)
+    times = _update_times(trainer)
+    try:
+        lines = [trainer.step_iteration() for _ in range(3)]
+    finally:
+        trainer.close()
+    batch = cfg.sac.batch_size
+    every = int(round(1 / rate))
+    # one update after each step once the buffer holds a batch (every second step at rate 0.5)
+    assert times == [t for t in range(batch, 151) if t % every == 0]
+    assert [line["sac"]["updates"] for line in lines] == [
+        sum(1 for t in times if t <= 50 * (i + 1)) for i in range(3)
+    ]
+
+
+def test_the_iteration_schedule_learns_after_the_trajectory(tmp_path):
+    cfg = tiny_config(**{"loop.method": "oracle", "loop.total_steps": 150, "loop.steps_per_iteration": 50,
+                         "loop.warmup_iterations": 0, "eval.every_iterations": 100, "log.video_every": 0})
+    assert cfg.loop.update_schedule == "iteration"
+    trainer = Trainer(cfg, tmp_path)
+    times = _update_times(trainer)
+    try:
+        for _ in range(3):
+            trainer.step_iteration()
+    finally:
+        trainer.close()
+    assert times == [50] * 50 + [100] * 50 + [150] * 50
+
+
+def test_the_step_schedule_resets_the_critic_before_it_learns(tmp_path):
+    # The first feedback iteration's updates must be made by the fresh critic, not the warm-up's.
+    cfg = tiny_config(**{"loop.method": "oracle", "loop.update_schedule": "step", "loop.total_steps": 100,
+                         "loop.steps_per_iteration": 50, "loop.warmup_iterations": 1, "eval.every_iterations": 100, "log.video_every": 0})
+    trainer = Trainer(cfg, tmp_path)
+    events: list[str] = []
+    reset, update = trainer.sac.reset_critic, trainer.sac.update
+    trainer.sac.reset_critic = lambda: (events.append("reset"), reset())[1]
+    trainer.sac.update = lambda batch: (events.append(f"update {trainer.iteration}"), update(batch))[1]
+    try:
+        for _ in range(2):
+            trainer.step_iteration()
+    finally:
+        trainer.close()
+    assert events.index("reset") + 1 == events.index("update 1")
+    assert events.count("reset") == 1 and "update 0" in events
+
+
+def test_the_step_schedule_is_refused_for_a_learned_reward():
+    from rankrl.config import validate
+    from rankrl.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"loop\.update_schedule.*'iteration' for loop\.method 'pl'"):
+        validate(tiny_config(**{"loop.update_schedule": "step"}))
+    with pytest.raises(ConfigError, match=r"loop\.update_schedule.*\['iteration', 'step'\]"):
+        validate(tiny_config(**{"loop.method": "oracle", "loop.update_schedule": "episode"}))

@@ -30,6 +30,7 @@ SAMPLINGS = ("uniform", "state-diverse", "disagreement", "entropy")
 ROBOT_VISIBILITY = ("transparent", "fingertips", "ghost", "visible")
 INIT_STATES = ("random", "mt1", "fixed")
 REWARD_SCALES = ("bound", "none")
+UPDATE_SCHEDULES = ("iteration", "step")
 TIE_MODES = ("weak", "random", "abstain")
 REWARD_INPUTS = ("image", "state")
 NORMALIZATIONS = ("zscore", "minmax", "none")
@@ -238,6 +239,12 @@ class LoopConfig:
     and never flattens values.  ``none``: rewards as they are.  See docs/learning.md."""
     random_steps: int = 0
     """Uniform random actions for the first steps (0 in the paper: warm-up uses SAC's own policy)."""
+    update_schedule: str = "iteration"
+    """When SAC learns.  ``iteration``: the paper's Algorithms 1 and 4, one trajectory with the
+    policy fixed, then its ``steps_per_iteration * sac.updates_per_step`` updates.  ``step``:
+    ``sac.updates_per_step`` updates after every environment step, as Stable-Baselines3 and most
+    SAC code do (``train_freq = 1``), so the policy changes within an episode.  The Oracle only:
+    a learned reward is relabelled once per iteration, so new transitions have none before then."""
     seed: int = 0
 
 
@@ -496,6 +503,13 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("loop.entropy_k", lp.entropy_k, 1)
     _choice("loop.reward_scale", lp.reward_scale, REWARD_SCALES)
     _at_least("loop.random_steps", lp.random_steps, 0)
+    _choice("loop.update_schedule", lp.update_schedule, UPDATE_SCHEDULES)
+    if lp.update_schedule == "step" and lp.method != "oracle":
+        raise ConfigError(
+            "loop.update_schedule", lp.update_schedule,
+            f"'iteration' for loop.method {lp.method!r}: 'step' is for the Oracle, whose reward is known "
+            "when a transition is collected (a learned reward is relabelled once per iteration)",
+        )
     _at_least("loop.seed", lp.seed, 0)
     if lp.k > lp.candidate_pool:
         raise ConfigError("loop.k", lp.k, f"at most loop.candidate_pool ({lp.candidate_pool})")

@@ -20,6 +20,7 @@ iterations; see :mod:`rankrl.checkpoint`.
 
 from __future__ import annotations
 
+import math
 import random
 import time
 from collections import defaultdict
@@ -157,6 +158,7 @@ class Trainer:
         self.timer = PhaseTimer()
         self.iteration = 0
         self.env_step = 0
+        self._updates_reported = 0  # SAC updates made when sac_updates last reported
         self.last_eval: Optional[EvalResult] = None
         self.reward_metrics: dict[str, Any] = {}
         self.reward_fitted = False
@@ -178,6 +180,7 @@ class Trainer:
                 )
             self.resume_notes = [f"skipped incomplete checkpoint {s}" for s in skipped]
             self._restore(ckpt)
+            self._updates_reported = self.sac.n_updates
             start_iteration = self.iteration
         self.provenance = extend_history(self.provenance, provenance())
         self.log = RunLog(self.run_dir, cfg.log, cfg.to_dict(), resume_iteration=start_iteration)
@@ -202,9 +205,12 @@ class Trainer:
         returned ``episode_return`` is then the mean over the episodes that ended in
         the iteration (the one cut off by the iteration's end counts only when no
         other ended), ``episode_success`` whether any of them succeeded, and
-        ``episodes`` how many began.
+        ``episodes`` how many began.  With ``loop.update_schedule = step`` SAC also learns
+        after every step (:meth:`sac_updates` then only reports).
         """
         cfg = self.cfg.loop
+        warmup = self.iteration < cfg.warmup_iterations
+        per_step = cfg.update_schedule == "step"
         episode_seed = self.seed * 100_000 + self.iteration
         with self.timer("env"):
             obs, _ = self.env.reset(seed=episode_seed)
@@ -222,6 +228,8 @@ class Trainer:
                 frame = self.env.render_frame() if self.needs_frames else None
                 self.buffer.add(obs, action, next_obs, terminated, info["progress"], reward, frame)
             self.env_step += 1
+            if per_step:
+                self._update_sac(warmup, self._updates_after_step())
             ret += float(reward)
             success = max(success, float(info.get("success", 0.0)))
             progress = float(info["progress"])
@@ -357,13 +365,35 @@ class Trainer:
     def sac_updates(self, warmup: bool) -> dict[str, float]:
         """The iteration's SAC updates, on the state-entropy reward (``warmup``) or the run's reward.
 
+        With ``loop.update_schedule = step`` they were made during :meth:`collect`, and this
+        only reports them.
+
         Returns:
-            :meth:`SAC.metrics` over these updates; empty while the buffer holds less than a batch.
+            :meth:`SAC.metrics` over the iteration's updates; empty when there were none
+            (the buffer holds less than a batch).
         """
         cfg = self.cfg
-        n_updates = int(round(cfg.loop.steps_per_iteration * cfg.sac.updates_per_step))
-        if self.buffer.size < cfg.sac.batch_size:
+        if cfg.loop.update_schedule == "iteration":
+            self._update_sac(warmup, int(round(cfg.loop.steps_per_iteration * cfg.sac.updates_per_step)))
+        if self.sac.n_updates == self._updates_reported:
             return {}
+        self._updates_reported = self.sac.n_updates
+        return self.sac.metrics()
+
+    def _updates_after_step(self) -> int:
+        """Updates due after environment step ``self.env_step`` when SAC learns every step.
+
+        ``floor(t * updates_per_step)`` updates have been made after ``t`` steps, so a
+        fractional rate (0.5: one update every second step) needs no state to resume.
+        """
+        rate = self.cfg.sac.updates_per_step
+        return math.floor(self.env_step * rate) - math.floor((self.env_step - 1) * rate)
+
+    def _update_sac(self, warmup: bool, n_updates: int) -> None:
+        """``n_updates`` SAC updates on fresh batches, once the buffer holds a batch."""
+        cfg = self.cfg
+        if n_updates == 0 or self.buffer.size < cfg.sac.batch_size:
+            return
         source = "gt" if self.method == "oracle" else "learned"
         with self.timer("sac"):
             for _ in range(n_updates):
@@ -374,8 +404,6 @@ class Trainer:
                     if self.reward_scale != 1.0:
                         batch = batch.with_reward(batch.reward * self.reward_scale)
                 self.sac.update(batch)
-            metrics = self.sac.metrics()
-        return metrics
 
     # ------------------------------------------------------------------ evaluation, checkpoints
 
@@ -471,11 +499,13 @@ class Trainer:
         warm = self.iteration < cfg.loop.warmup_iterations
         start = time.perf_counter()
         line: dict[str, Any] = {"iteration": self.iteration, "phase": "warmup" if warm else "feedback"}
-        line.update(self.collect())
+        # Before collection, where SAC learns when loop.update_schedule is "step"; collection
+        # itself only acts, so with "iteration" the reset could equally come after it.
         if not warm and self.iteration == cfg.loop.warmup_iterations and cfg.loop.warmup_iterations > 0:
             if cfg.loop.critic_reset:
                 self.sac.reset_critic()
                 line["critic_reset"] = True
+        line.update(self.collect())
         if not warm and self.uses_teacher:
             fb = self.feedback_round()
             line["feedback"] = fb

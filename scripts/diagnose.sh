@@ -6,7 +6,7 @@
 #   bash scripts/diagnose.sh mse no-clip                # only these
 #   bash scripts/diagnose.sh mt1-starts+alpha-sb3       # factors joined by + apply together
 #   bash scripts/diagnose.sh --print mse                # print the sweep commands, run nothing
-set -euo pipefail
+set -euo pipefail -o noglob  # the factors' [-20,2] is a value, not a file pattern
 cd "$(dirname "$0")/.."
 declare -A FACTORS=(
   [base]=""
@@ -21,15 +21,16 @@ declare -A FACTORS=(
   [no-warmup]="--set loop.warmup_iterations=0"
   [step-updates]="--set loop.update_schedule=step"
   [no-grad-clip]="--set sac.grad_clip=1e9"
+  [sb3-actor]="--set sac.log_std_squash=clamp --set sac.log_std_bounds=[-20,2]"
 )
 # every SB3 default at once: no clip on unscaled rewards, MSE, target every step, its alpha, no PEBBLE warm-up or reset
 FACTORS[sb3-options]="${FACTORS[no-clip]} ${FACTORS[mse]} ${FACTORS[target-every-step]} ${FACTORS[alpha-sb3]} ${FACTORS[no-critic-reset]} ${FACTORS[no-warmup]}"
-# and SB3's loop too: an update after every step, no gradient clipping
-FACTORS[sb3-all]="${FACTORS[sb3-options]} ${FACTORS[step-updates]} ${FACTORS[no-grad-clip]}"
+# and SB3's loop and actor too: an update after every step, no gradient clipping, its clamped log std
+FACTORS[sb3-all]="${FACTORS[sb3-options]} ${FACTORS[step-updates]} ${FACTORS[no-grad-clip]} ${FACTORS[sb3-actor]}"
 RUN=(python3 -m rankrl sweep sweeps/diagnose-drawer.yaml)
 if [ "${1:-}" = --print ]; then RUN=(echo "${RUN[@]}"); shift; fi
 ORDER=(base scale-none random-starts mt1-starts no-clip mse target-every-step alpha-sb3 no-critic-reset no-warmup
-       step-updates no-grad-clip)
+       step-updates no-grad-clip sb3-actor)
 [ $# -gt 0 ] && ORDER=("$@")
 for run in "${ORDER[@]}"; do
   sets=""

@@ -13,7 +13,7 @@ from rankrl.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 FACTORS = ("base scale-none random-starts mt1-starts no-clip mse target-every-step alpha-sb3 no-critic-reset "
-           "no-warmup step-updates no-grad-clip sb3-options sb3-all").split()
+           "no-warmup step-updates no-grad-clip sb3-actor sb3-options sb3-all").split()
 
 
 def printed(*factors: str) -> list[list[str]]:
@@ -45,6 +45,7 @@ def test_every_factor_is_a_sweep_that_loads_and_changes_what_it_names():
     assert (sb3.loop.update_schedule, sb3.sac.grad_clip) == ("iteration", 10.0)  # published runs: keep its meaning
     everything = configs["runs/diagnose/sb3-all"]
     assert (everything.loop.update_schedule, everything.sac.grad_clip, everything.sac.huber) == ("step", 1e9, False)
+    assert (everything.sac.log_std_squash, everything.sac.log_std_bounds) == ("clamp", (-20, 2))
     assert configs["runs/diagnose/step-updates"].loop.update_schedule == "step"
 
 

@@ -31,6 +31,7 @@ ROBOT_VISIBILITY = ("transparent", "fingertips", "ghost", "visible")
 INIT_STATES = ("random", "mt1", "fixed")
 REWARD_SCALES = ("bound", "none")
 UPDATE_SCHEDULES = ("iteration", "step")
+LOG_STD_SQUASHES = ("tanh", "clamp")
 TIE_MODES = ("weak", "random", "abstain")
 REWARD_INPUTS = ("image", "state")
 NORMALIZATIONS = ("zscore", "minmax", "none")
@@ -194,6 +195,13 @@ class SACConfig:
     init_alpha: float = 0.1
     target_entropy: Optional[float] = None
     """None: -|A|."""
+    log_std_bounds: tuple[float, float] = (-5.0, 2.0)
+    """The policy's log standard deviation (before tanh) stays within these bounds."""
+    log_std_squash: str = "tanh"
+    """How the actor's raw output becomes a log std within ``log_std_bounds``.  ``tanh``: mapped
+    smoothly onto the interval (PEBBLE's and CleanRL's actor; at initialisation the std is about
+    exp(-1.5) = 0.22).  ``clamp``: used as it is and clamped (Stable-Baselines3's, with bounds
+    (-20, 2); at initialisation the std is about 1, so early actions are far wider)."""
     huber: bool = True
     target_q_clip: float = 200.0
     grad_clip: float = 10.0
@@ -484,6 +492,11 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("sac.log_every", s.log_every, 1)
     _choice("sac.device", s.device, DEVICES)
     _choice("sac.matmul_precision", s.matmul_precision, MATMUL_PRECISIONS)
+    _choice("sac.log_std_squash", s.log_std_squash, LOG_STD_SQUASHES)
+    bounds = s.log_std_bounds
+    if (not isinstance(bounds, (list, tuple)) or len(bounds) != 2 or any(isinstance(b, bool) or not isinstance(b, (int, float)) for b in bounds)
+            or not bounds[0] < bounds[1]):
+        raise ConfigError("sac.log_std_bounds", bounds, "two numbers [low, high] with low < high, e.g. [-5, 2]")
     if not s.hidden or any((not isinstance(h, int)) or h < 1 for h in s.hidden):
         raise ConfigError("sac.hidden", s.hidden, "a non-empty list of positive layer widths")
 

@@ -74,7 +74,11 @@ class ReferenceSAC:
             if i < n_layers - 1:
                 h = F.relu(h)
         mean, raw = h.chunk(2, -1)
-        log_std = -5.0 + 3.5 * (torch.tanh(raw) + 1)
+        lo, hi = self.cfg.log_std_bounds
+        if self.cfg.log_std_squash == "tanh":
+            log_std = lo + 0.5 * (hi - lo) * (torch.tanh(raw) + 1)
+        else:
+            log_std = raw.clamp(lo, hi)
         u = mean + log_std.exp() * noise
         logp = torch.distributions.Normal(mean, log_std.exp()).log_prob(u).sum(-1)
         logp = logp - torch.log1p(-torch.tanh(u).pow(2)).sum(-1)
@@ -137,6 +141,8 @@ def next_noise(sac: SAC, b: int = B) -> torch.Tensor:
     [
         {},  # the paper's settings (Huber, clip 200, grad clip 10)
         {"huber": False, "target_q_clip": 0.5, "grad_clip": 0.05, "target_update_every": 1},  # clipping active
+        {"log_std_squash": "clamp", "log_std_bounds": (-20.0, 2.0)},  # SB3's actor
+        {"log_std_bounds": (-3.0, 1.0)},
     ],
 )
 def test_update_matches_textbook_reference(overrides):
@@ -153,7 +159,7 @@ def test_update_matches_textbook_reference(overrides):
     torch.testing.assert_close(sac.log_alpha.detach(), ref.log_alpha.detach(), rtol=1e-5, atol=1e-7)
     m = sac.metrics()
     assert m["updates"] == 5 and m["skipped_updates"] == 0
-    if overrides:
+    if "grad_clip" in overrides:
         assert m["critic_grad_norm"] > overrides["grad_clip"]  # the clip was really active
         assert abs(m["target_q"]) <= overrides["target_q_clip"] + 1e-6
 
@@ -448,6 +454,42 @@ def test_matmul_precision_is_restored_even_when_the_update_raises():
     with pytest.raises(ValueError):
         sac.update(batch.with_reward(batch.reward[:, None]))
     assert precision_state() == before
+
+
+def test_the_clamped_log_std_starts_wide_and_both_squashes_keep_their_bounds():
+    obs = torch.randn(4096, OBS)
+    smooth = SAC(OBS, ACT, small_config(), LOW, HIGH, seed=0)
+    clamped = SAC(OBS, ACT, small_config(log_std_squash="clamp", log_std_bounds=(-20.0, 2.0)), LOW, HIGH, seed=0)
+    with torch.no_grad():
+        _, smooth_log_std = smooth.actor(obs)
+        _, clamped_log_std = clamped.actor(obs)
+    # the same initial weights: tanh maps a raw output near 0 to the interval's middle, clamp keeps it
+    assert smooth_log_std.mean().item() == pytest.approx(-1.5, abs=0.5)  # std about 0.22
+    assert clamped_log_std.mean().item() == pytest.approx(0.0, abs=0.5)  # std about 1
+    for sac, (lo, hi) in ((smooth, (-5.0, 2.0)), (clamped, (-20.0, 2.0))):
+        last = sac.actor.biases[-1]
+        for value, bound in ((-1e3, lo), (1e3, hi)):
+            with torch.no_grad():
+                last[ACT:] = value
+                _, log_std = sac.actor(obs)
+            torch.testing.assert_close(log_std, torch.full_like(log_std, bound))
+
+
+@pytest.mark.parametrize(
+    "field, value, match",
+    [
+        ("log_std_squash", "softplus", r"sac\.log_std_squash.*\['tanh', 'clamp'\]"),
+        ("log_std_bounds", (2.0, -5.0), r"sac\.log_std_bounds.*low < high"),
+        ("log_std_bounds", (-5.0,), r"sac\.log_std_bounds.*two numbers"),
+    ],
+)
+def test_bad_log_std_settings_are_config_errors(field, value, match):
+    from rankrl.config import get_preset, validate
+
+    cfg = get_preset("quickstart")
+    setattr(cfg.sac, field, value)
+    with pytest.raises(ConfigError, match=match):
+        validate(cfg)
 
 
 def test_bad_matmul_precision_is_a_config_error():

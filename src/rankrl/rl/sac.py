@@ -132,10 +132,24 @@ def _fill_uniform_(tensor: Tensor, fan_in: int, generator: torch.Generator) -> N
 
 
 class Actor(nn.Module):
-    """MLP ``obs -> (mean, log_std)`` of a tanh-squashed Gaussian over ``[-1, 1]^A``."""
+    """MLP ``obs -> (mean, log_std)`` of a tanh-squashed Gaussian over ``[-1, 1]^A``.
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int], generator: torch.Generator):
+    ``log_std_squash`` maps the raw output into ``log_std_bounds``: ``tanh`` smoothly (PEBBLE's
+    and CleanRL's actor; gradients never vanish), ``clamp`` by clamping (Stable-Baselines3's).
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: Sequence[int],
+        generator: torch.Generator,
+        log_std_bounds: tuple[float, float] = (LOG_STD_MIN, LOG_STD_MAX),
+        log_std_squash: str = "tanh",
+    ):
         super().__init__()
+        self.log_std_min, self.log_std_max = (float(b) for b in log_std_bounds)
+        self.smooth = log_std_squash == "tanh"
         sizes = (obs_dim, *hidden, 2 * act_dim)
         self.weights = nn.ParameterList(nn.Parameter(torch.empty(i, o)) for i, o in zip(sizes[:-1], sizes[1:]))
         self.biases = nn.ParameterList(nn.Parameter(torch.empty(o)) for o in sizes[1:])
@@ -154,8 +168,10 @@ class Actor(nn.Module):
             if i < last:
                 h = h.relu_()
         mean, raw_log_std = h.chunk(2, dim=-1)
-        # Squash log_std smoothly into [LOG_STD_MIN, LOG_STD_MAX] (no hard clamp: gradients never vanish).
-        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (torch.tanh(raw_log_std) + 1.0)
+        if self.smooth:
+            log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (torch.tanh(raw_log_std) + 1.0)
+        else:
+            log_std = raw_log_std.clamp(self.log_std_min, self.log_std_max)
         return mean, log_std
 
     def sample(self, obs: Tensor, noise: Tensor) -> tuple[Tensor, Tensor]:
@@ -277,7 +293,9 @@ class SAC:
         self._act_center = torch.as_tensor((high + low) / 2, device=self.device)
         self._act_scale = torch.as_tensor((high - low) / 2, device=self.device)
 
-        self.actor = Actor(obs_dim, act_dim, config.hidden, self._init_gen).to(self.device)
+        self.actor = Actor(
+            obs_dim, act_dim, config.hidden, self._init_gen, config.log_std_bounds, config.log_std_squash
+        ).to(self.device)
         self.critic = TwinCritic(obs_dim, act_dim, config.hidden, self._init_gen, fused=fused_critics).to(self.device)
         self.target_critic = TwinCritic(obs_dim, act_dim, config.hidden, self._init_gen, fused=fused_critics).to(self.device)
         self.target_critic.load_state_dict(self.critic.state_dict())

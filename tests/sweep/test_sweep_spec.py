@@ -188,3 +188,20 @@ def test_set_values_are_yaml_with_exponent_floats_and_a_bad_one_is_named():
         _parse_set(["sac.hidden=[64"])
     with pytest.raises(ConfigError, match="FIELD=VALUE"):
         _parse_set(["sac.alpha_lr"])
+
+
+def test_only_builds_just_the_runs_it_selects_so_their_own_settings_are_accepted():
+    oracle_only = {"loop.update_schedule": "step"}  # PL refuses it: a learned reward is relabelled per iteration
+    with pytest.raises(ConfigError, match=r"mt1.yaml: loop\.update_schedule.*'iteration' for loop\.method 'pl'"):
+        load_sweep(SWEEPS / "mt1.yaml", oracle_only)
+    spec = load_sweep(SWEEPS / "mt1.yaml", oracle_only, only=["drawer-open/oracle/seed0", "door-*/oracle/seed0"])
+    assert [r.run_id for r in spec.runs] == ["drawer-open/oracle/seed0", "door-close/oracle/seed0"]
+    assert all(r.config.loop.update_schedule == "step" for r in spec.runs)
+    everything = load_sweep(SWEEPS / "mt1.yaml")
+    assert len(everything.runs) > 2 and everything.runs[0].config == load_sweep(
+        SWEEPS / "mt1.yaml", only=["drawer-open/oracle/seed0"]).runs[0].config
+
+
+def test_only_matching_nothing_names_some_run_ids():
+    with pytest.raises(ConfigError, match=r"--only.*e\.g\. drawer-open/oracle/seed0"):
+        load_sweep(SWEEPS / "mt1.yaml", only=["drawer/*"])

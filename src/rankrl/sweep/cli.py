@@ -37,16 +37,14 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from rankrl.sweep.orchestrate import dry_run, run_sweep
-    from rankrl.sweep.spec import Resources, load_sweep, select_runs
+    from rankrl.sweep.spec import Resources, load_sweep
 
     extra = _parse_set(args.set or [])
     if args.steps is not None:
         if args.steps < 0:
             raise ConfigError("--steps", args.steps, "an integer >= 0")
         extra["loop.total_steps"] = args.steps
-    spec = load_sweep(args.file, extra)
-    if args.only:
-        spec = select_runs(spec, args.only)
+    spec = load_sweep(args.file, extra, only=args.only or None)
     out = Path(args.out) if args.out else spec.default_out()
     if args.dry_run:
         dry_run(spec, out)

@@ -18,6 +18,7 @@ import dataclasses
 import itertools
 import re
 from dataclasses import dataclass, field
+from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any, Optional
 
@@ -271,10 +272,13 @@ def build_config(base: TrainConfig, task: str, method: str, k: Optional[int], m:
 
 
 def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dict[str, Any]] = None,
-                source: Optional[Path] = None) -> SweepSpec:
+                source: Optional[Path] = None, only: Optional[list[str]] = None) -> SweepSpec:
     """Validate a sweep mapping (as loaded from YAML) and expand its grid into runs.
 
     ``extra_overrides`` (e.g. from ``--set`` and ``--steps``) apply after the file's own overrides.
+    ``only`` (``--only``) keeps the runs whose id matches one of its globs; the others are
+    never built, so an override that only the kept runs accept (an Oracle-only setting in a
+    sweep that also lists PL) is no error.
     Raises :class:`ConfigError` naming the offending key or value and the valid choices.
     """
     data = _check_keys(data, TOP_KEYS, "")
@@ -297,6 +301,7 @@ def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dic
         raise ConfigError("grid", None, f"a mapping (or list of mappings) with keys {list(GRID_KEYS)}")
     blocks = data["grid"] if isinstance(data["grid"], list) else [data["grid"]]
     runs: dict[str, RunSpec] = {}
+    left_out: list[str] = []
     for b, raw_block in enumerate(blocks):
         where = "grid" if len(blocks) == 1 and not isinstance(data["grid"], list) else f"grid[{b}]"
         block = dict(_check_keys(raw_block, GRID_KEYS, where))
@@ -315,6 +320,9 @@ def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dic
         for task, (method, ks, ms, samplings) in itertools.product(tasks, methods):
             for k, m, sampling, seed in itertools.product(ks, ms, samplings, seeds):
                 run_id = f"{task}/{config_key(method, k, m, sampling)}/seed{seed}"
+                if only is not None and not _matches(run_id, only):
+                    left_out.append(run_id)
+                    continue
                 cfg = build_config(block_base, task, method, k, m, sampling, seed)
                 if run_id not in runs:
                     runs[run_id] = RunSpec(run_id, task, method, k, m, sampling, seed, cfg)
@@ -324,6 +332,8 @@ def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dic
                         f"the same settings for {run_id} as the earlier block that lists it "
                         f"(differences: {'; '.join(config_differences(runs[run_id].config, cfg))})",
                     )
+    if only is not None and not runs:
+        raise _no_match(only, left_out)
     return SweepSpec(
         name=str(data.get("name", name)),
         preset=preset,
@@ -337,23 +347,19 @@ def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dic
     )
 
 
-def select_runs(spec: SweepSpec, patterns: list[str]) -> SweepSpec:
-    """The runs of ``spec`` whose id matches any of the glob ``patterns``, in grid order.
-
-    Raises:
-        ConfigError: no run matches (the message lists a few run ids).
-    """
-    from fnmatch import fnmatchcase
-
-    runs = [r for r in spec.runs if any(fnmatchcase(r.run_id, p) for p in patterns)]
-    if not runs:
-        examples = ", ".join(r.run_id for r in spec.runs[:3])
-        raise ConfigError("--only", patterns, f"globs matching some run ids, e.g. {examples}")
-    return dataclasses.replace(spec, runs=runs)
+def _matches(run_id: str, patterns: list[str]) -> bool:
+    return any(fnmatchcase(run_id, p) for p in patterns)
 
 
-def load_sweep(path: str | Path, extra_overrides: Optional[dict[str, Any]] = None) -> SweepSpec:
-    """Read and validate a sweep file; errors name the file and the bad key or value."""
+def _no_match(patterns: list[str], run_ids: list[str]) -> ConfigError:
+    return ConfigError("--only", patterns, f"globs matching some run ids, e.g. {', '.join(run_ids[:3])}")
+
+
+def load_sweep(path: str | Path, extra_overrides: Optional[dict[str, Any]] = None,
+               only: Optional[list[str]] = None) -> SweepSpec:
+    """Read and validate a sweep file (only the runs ``only`` selects; see :func:`parse_sweep`).
+
+    Errors name the file and the bad key or value."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError("sweep file", str(path), "an existing YAML file")
@@ -362,6 +368,6 @@ def load_sweep(path: str | Path, extra_overrides: Optional[dict[str, Any]] = Non
     except yaml.YAMLError as err:
         raise ConfigError("sweep file", str(path), f"valid YAML ({parse_error_line(err)})") from None
     try:
-        return parse_sweep(data, name=path.stem, extra_overrides=extra_overrides, source=path)
+        return parse_sweep(data, name=path.stem, extra_overrides=extra_overrides, source=path, only=only)
     except ConfigError as err:
         raise ConfigError(f"{path.name}: {err.field_name}", err.value, err.expected) from None

@@ -14,6 +14,8 @@ success flag at any step and at the episode's end.  The script prints the
 curves and ends with the ratio of the steps SB3 needs to the steps rankrl needs
 to first reach 50 % success (or, when one never does, the best success both
 reach), averaged over seeds: a ratio above 1 means rankrl needs fewer steps.
+Where only one learner succeeds at all, it prints a bound instead, from the run's
+length and the other's first success.
 
 Run:
     python benchmarks/oracle_vs_sb3.py --quick          # Door Close, paper sizes, 15k steps, one seed (~30 min on one core)
@@ -183,6 +185,11 @@ def steps_to(curve: list[dict[str, float]], level: float, key: str = "success_ra
     return next((row["env_step"] for row in curve if row[key] >= level - 1e-9), None)
 
 
+def first_success(curve: list[dict[str, float]]) -> float | None:
+    """The first evaluated step with any success, or None."""
+    return next((row["env_step"] for row in curve if row["success_rate"] > 0), None)
+
+
 def compare(ours: list[dict[str, float]], theirs: list[dict[str, float]]) -> tuple[float, float | None, float | None]:
     """(level, rankrl's steps, SB3's steps): 50 % success, or the best success both reach when lower."""
     best_both = min(max(r["success_rate"] for r in ours), max(r["success_rate"] for r in theirs))
@@ -289,27 +296,37 @@ def main() -> None:
 
     print(f"\n{args.task} ({args.init_states} starts), {args.preset} sizes, {args.steps:,} steps")
     print(f"{'seed':>4} {'step':>7}  {'rankrl any/end':>15}  {'SB3 any/end':>12}")
-    ratios, bounds = [], []
+    ratios, bounds, behind = [], [], []
     for seed, ours, theirs, t_ours, t_theirs in results:
         for a, b in zip(ours, theirs):
             print(f"{seed:>4} {int(a['env_step']):>7}  {a['success_rate']:>7.0%} /{a['success_rate_final']:>5.0%}"
                   f"  {b['success_rate']:>5.0%} /{b['success_rate_final']:>5.0%}")
         level, s_ours, s_theirs = compare(ours, theirs)
-        print(f"     seed {seed}: rankrl {_seconds(t_ours)}, SB3 {_seconds(t_theirs, 'read from the cache')}; "
-              f"steps to {level:.0%} success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}")
+        if level > 0:
+            reached = f"steps to {level:.0%} success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}"
+        else:  # one of them never succeeded: when did the other first?
+            s_ours, s_theirs = first_success(ours), first_success(theirs)
+            reached = f"first success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}"
+            if s_ours is None and s_theirs is not None:
+                behind.append(args.steps / s_theirs)
+        print(f"     seed {seed}: rankrl {_seconds(t_ours)}, SB3 {_seconds(t_theirs, 'read from the cache')}; {reached}")
         if level > 0 and s_ours is not None:
             # SB3 never reaching the level counts as needing the whole run.
             ratios.append((s_theirs if s_theirs is not None else args.steps) / s_ours)
         elif steps_to(ours, 0.5) is not None and steps_to(theirs, 0.5) is None:
             # No success level both reach: SB3 never succeeded.  A lower bound is all one can say.
             bounds.append(args.steps / steps_to(ours, 0.5))
+    # one line per kind of seed: a ratio where both reached a level, bounds where only one succeeded
     if ratios:
         print(f"\nratio (SB3 steps / rankrl steps to the same success, mean over seeds): {np.mean(ratios):.2f}x")
-    elif bounds:
+    if bounds:
         print(f"\nratio: SB3 never reached 50 % success in {args.steps:,} steps and rankrl did, so SB3 needs more "
               f"than {min(bounds):.1f}x rankrl's steps (the lowest bound over seeds)")
-    else:
-        print("\nratio: undefined (rankrl reached no success level that SB3 also reached)")
+    if behind:
+        print(f"\nratio: below {1 / min(behind):.2f}x: SB3 succeeded and rankrl never did in {args.steps:,} steps, so "
+              f"rankrl needs more than {min(behind):.1f}x SB3's steps to its first success (the lowest bound over seeds)")
+    if not (ratios or bounds or behind):
+        print("\nratio: undefined (neither succeeded)")
 
 
 if __name__ == "__main__":

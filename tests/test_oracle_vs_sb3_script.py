@@ -118,12 +118,13 @@ def test_without_a_cache_nothing_is_written(tmp_path, fake_sb3, monkeypatch):
     assert fake_sb3.calls == 2 and list(tmp_path.iterdir()) == []
 
 
-def write_run(path: Path, method: str = "oracle", finished: bool = True) -> Path:
+def write_run(path: Path, method: str = "oracle", finished: bool = True,
+              successes: tuple[float, ...] = (0.0, 0.0, 1.0, 1.0, 1.0, 1.0)) -> Path:
     path.mkdir(parents=True)
     oracle_config(**{"loop.method": method}).save(path / "config.json")
     (path / "eval.csv").write_text(
         "env_step,iteration,success_rate,success_rate_final,mean_return,mean_final_progress,episodes\n"
-        + "".join(f"{100 * i},{i - 1},{s},{s},0,0,1\n" for i, s in enumerate([0.0, 0.0, 1.0, 1.0, 1.0, 1.0], 1))
+        + "".join(f"{100 * i},{i - 1},{s},{s},0,0,1\n" for i, s in enumerate(successes, 1))
     )
     if finished:
         (path / "summary.json").write_text(json.dumps({}))
@@ -154,6 +155,16 @@ def test_sb3_only_trains_for_an_unfinished_run_and_the_comparison_reuses_it(tmp_
     assert "seed 0: rankrl 1,235 s, SB3 read from the cache; steps to 50% success: rankrl 300, SB3 300" in out
     # rankrl first reaches 50 % at step 300; the fake SB3 (1/6, 2/6, ...) at step 300 too.
     assert "ratio (SB3 steps / rankrl steps to the same success, mean over seeds): 1.00x" in out
+
+
+def test_a_run_that_never_succeeds_is_bounded_by_sb3s_first_success(tmp_path, fake_sb3, monkeypatch, capsys):
+    run = write_run(tmp_path / "run", successes=(0.0,) * 6)
+    run_main(monkeypatch, "--ours", str(run), "--sb3-cache", str(tmp_path / "cache"))
+    out = capsys.readouterr().out
+    # the fake SB3 succeeds (1/6) at the first evaluation, step 100, of a 600-step run
+    assert "first success: rankrl never, SB3 100" in out and "steps to 0%" not in out
+    assert "ratio: below 0.17x" in out and "more than 6.0x SB3's steps to its first success" in out
+    assert "undefined" not in out
 
 
 def test_bad_arguments_are_refused_with_the_reason(tmp_path, fake_sb3, monkeypatch):

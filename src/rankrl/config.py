@@ -494,8 +494,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _choice("sac.matmul_precision", s.matmul_precision, MATMUL_PRECISIONS)
     _choice("sac.log_std_squash", s.log_std_squash, LOG_STD_SQUASHES)
     bounds = s.log_std_bounds
-    if (not isinstance(bounds, (list, tuple)) or len(bounds) != 2 or any(isinstance(b, bool) or not isinstance(b, (int, float)) for b in bounds)
-            or not bounds[0] < bounds[1]):
+    numbers = isinstance(bounds, (list, tuple)) and len(bounds) == 2 and all(
+        isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds)
+    if not (numbers and bounds[0] < bounds[1]):
         raise ConfigError("sac.log_std_bounds", bounds, "two numbers [low, high] with low < high, e.g. [-5, 2]")
     if not s.hidden or any((not isinstance(h, int)) or h < 1 for h in s.hidden):
         raise ConfigError("sac.hidden", s.hidden, "a non-empty list of positive layer widths")

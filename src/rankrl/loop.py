@@ -158,7 +158,6 @@ class Trainer:
         self.timer = PhaseTimer()
         self.iteration = 0
         self.env_step = 0
-        self._updates_reported = 0  # SAC updates made when sac_updates last reported
         self.last_eval: Optional[EvalResult] = None
         self.reward_metrics: dict[str, Any] = {}
         self.reward_fitted = False
@@ -180,10 +179,14 @@ class Trainer:
                 )
             self.resume_notes = [f"skipped incomplete checkpoint {s}" for s in skipped]
             self._restore(ckpt)
-            self._updates_reported = self.sac.n_updates
             start_iteration = self.iteration
         self.provenance = extend_history(self.provenance, provenance())
         self.log = RunLog(self.run_dir, cfg.log, cfg.to_dict(), resume_iteration=start_iteration)
+
+    @property
+    def in_warmup(self) -> bool:
+        """Whether the current iteration is one of the warm-up's (Algorithm 1)."""
+        return self.iteration < self.cfg.loop.warmup_iterations
 
     def _reward_scale(self) -> float:
         """The factor SAC's rewards are multiplied by (``loop.reward_scale``): 1 / the reward's bound."""
@@ -209,7 +212,7 @@ class Trainer:
         after every step (:meth:`sac_updates` then only reports).
         """
         cfg = self.cfg.loop
-        warmup = self.iteration < cfg.warmup_iterations
+        warmup = self.in_warmup
         per_step = cfg.update_schedule == "step"
         episode_seed = self.seed * 100_000 + self.iteration
         with self.timer("env"):
@@ -375,10 +378,7 @@ class Trainer:
         cfg = self.cfg
         if cfg.loop.update_schedule == "iteration":
             self._update_sac(warmup, int(round(cfg.loop.steps_per_iteration * cfg.sac.updates_per_step)))
-        if self.sac.n_updates == self._updates_reported:
-            return {}
-        self._updates_reported = self.sac.n_updates
-        return self.sac.metrics()
+        return self.sac.metrics() if self.sac.updates_since_metrics else {}
 
     def _updates_after_step(self) -> int:
         """Updates due after environment step ``self.env_step`` when SAC learns every step.
@@ -496,7 +496,7 @@ class Trainer:
             The iteration's line of ``metrics.jsonl``.
         """
         cfg = self.cfg
-        warm = self.iteration < cfg.loop.warmup_iterations
+        warm = self.in_warmup
         start = time.perf_counter()
         line: dict[str, Any] = {"iteration": self.iteration, "phase": "warmup" if warm else "feedback"}
         # Before collection, where SAC learns when loop.update_schedule is "step"; collection

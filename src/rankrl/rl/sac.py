@@ -460,6 +460,11 @@ class SAC:
 
     # ------------------------------------------------------------------ logging
 
+    @property
+    def updates_since_metrics(self) -> int:
+        """``update`` calls (applied or skipped) since :meth:`metrics` last ran."""
+        return self._calls_since_metrics
+
     def metrics(self) -> dict[str, float]:
         """Means over the updates applied since the last call, plus counters; the one host sync.
 

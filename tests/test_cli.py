@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
+import rankrl
 from rankrl.cli import build_train_config, main, make_parser
 
 
@@ -73,3 +79,41 @@ def test_resume_needs_a_run_directory_and_its_own_config(tmp_path, capsys):
     assert "no such run directory" in capsys.readouterr().err
     assert main(["train", "--resume", str(tmp_path), "--preset", "quickstart"]) == 2
     assert "drop --preset" in capsys.readouterr().err
+
+
+HEAVY_MODULES = ("torch", "matplotlib", "metaworld", "mujoco", "openai", "ray", "scipy")
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--help"], None),
+        (["train", "--config", "missing.json"], "--config: 'missing.json'"),
+        (["train", "--preset", "quickstart", "--loop.k", "1", "--out", "r"], "loop.k"),
+        (["sweep", "missing.yaml", "--dry-run"], "sweep file: 'missing.yaml'"),
+        (["report", "--from-csv", "missing.csv", "--out", "rep"], "--from-csv: 'missing.csv'"),
+        (["label", "--task", "nope", "--out", "labels"], "env.task: 'nope'"),
+        (["preview", "--task", "nope", "--out", "p.png"], "'nope'"),
+    ],
+)
+def test_help_and_bad_options_answer_before_the_heavy_libraries_load(argv, message, tmp_path):
+    # A fresh interpreter: what one command imports, not what this test session already has.
+    probe = (
+        "import sys\n"
+        "from rankrl.cli import main\n"
+        "try:\n"
+        "    code = main(sys.argv[1:])\n"
+        "except SystemExit as exit:\n"
+        "    code = exit.code\n"
+        f"print('loaded:', [m for m in {HEAVY_MODULES!r} if m in sys.modules])\n"
+        "sys.exit(code)\n"
+    )
+    source_root = str(Path(rankrl.__file__).parents[1])  # the rankrl under test, whatever is installed
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([source_root, os.environ.get("PYTHONPATH", "")])}
+    result = subprocess.run([sys.executable, "-c", probe, *argv], cwd=tmp_path, env=env,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == (0 if message is None else 2), result.stderr
+    if message is not None:
+        assert message in result.stderr
+    assert "loaded: []" in result.stdout
+    assert list(tmp_path.iterdir()) == []  # a refused command writes nothing

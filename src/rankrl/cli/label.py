@@ -291,19 +291,19 @@ def query_groups(
 
 def func(args: argparse.Namespace) -> int:
     """Run ``rankrl label``; returns the exit code."""
-    from rich.console import Console
-
-    from rankrl.buffer.frames import encode_jpeg
-    from rankrl.teachers import Query, make_teacher
-    from rankrl.teachers.audit import true_ranking
-
-    console = Console()
     k = _validate(args)
     env_config = EnvConfig(task=args.task, image_size=args.image_size)
     if args.camera is not None:
         env_config.camera = args.camera
     tcfg = teacher_config_from_args(args)
     validate(TrainConfig(preset="custom", env=env_config, teacher=tcfg))
+    from rich.console import Console  # torch and the API client load only once the options are valid
+
+    from rankrl.buffer.frames import encode_jpeg
+    from rankrl.teachers import Query, make_teacher
+    from rankrl.teachers.audit import true_ranking
+
+    console = Console()
     task = env_config.task  # validate resolved it
     out: Path = args.out
     t0 = time.perf_counter()

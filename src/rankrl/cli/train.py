@@ -115,9 +115,6 @@ RESUME_FORBIDDEN = ("preset", "config")
 
 def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
     """Run ``rankrl train`` (``extra``: the dotted field overrides argparse left); returns the exit code."""
-    from rankrl.loop import default_run_dir, train
-    from rankrl.progress import print_run_summary
-
     if args.help_fields:
         import tyro
 
@@ -146,9 +143,15 @@ def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
                 run_dir, f"these options contradict its config.json: {'; '.join(diffs)} (a resumed run keeps its settings)"
             )
         cfg.log.progress_bar = wanted.log.progress_bar
-        summary = train(cfg, run_dir, resume=True)
     else:
         cfg = build_train_config(args, extra)
+    # torch and MuJoCo load only now, so that a bad option is reported at once
+    from rankrl.loop import default_run_dir, train
+    from rankrl.progress import print_run_summary
+
+    if args.resume is not None:
+        summary = train(cfg, run_dir, resume=True)
+    else:
         run_dir = Path(cfg.log.out) if cfg.log.out else default_run_dir(cfg)
         summary = train(cfg, run_dir, overwrite=args.overwrite)
     print_run_summary(run_dir, summary)

@@ -3,29 +3,27 @@
 See ``docs/report.md`` for the outputs and the statistics used.
 """
 
-from rankrl.report.build import Report, build_report
-from rankrl.report.compare import Comparison, default_comparisons, parse_comparison, run_comparisons
-from rankrl.report.load import Results, load_csv, load_run_dirs, read_results_csv
-from rankrl.report.paper import compare_with_paper, paper_results
-from rankrl.report.stats import aggregate_with_ci, holm, iqm, mean_sem, paired_ttest, performance_profile
+from rankrl.lazy import lazy_exports
 
-__all__ = [
-    "Comparison",
-    "Report",
-    "Results",
-    "aggregate_with_ci",
-    "build_report",
-    "compare_with_paper",
-    "default_comparisons",
-    "holm",
-    "iqm",
-    "load_csv",
-    "load_run_dirs",
-    "mean_sem",
-    "paired_ttest",
-    "paper_results",
-    "parse_comparison",
-    "performance_profile",
-    "read_results_csv",
-    "run_comparisons",
-]
+_EXPORTS = {
+    "Comparison": "rankrl.report.compare",
+    "Report": "rankrl.report.build",
+    "Results": "rankrl.report.load",
+    "aggregate_with_ci": "rankrl.report.stats",
+    "build_report": "rankrl.report.build",
+    "compare_with_paper": "rankrl.report.paper",
+    "default_comparisons": "rankrl.report.compare",
+    "holm": "rankrl.report.stats",
+    "iqm": "rankrl.report.stats",
+    "load_csv": "rankrl.report.load",
+    "load_run_dirs": "rankrl.report.load",
+    "mean_sem": "rankrl.report.stats",
+    "paired_ttest": "rankrl.report.stats",
+    "paper_results": "rankrl.report.paper",
+    "parse_comparison": "rankrl.report.compare",
+    "performance_profile": "rankrl.report.stats",
+    "read_results_csv": "rankrl.report.load",
+    "run_comparisons": "rankrl.report.compare",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -18,23 +18,27 @@ Configuration keys: method[-kK][-mM][-sampling], e.g. pl-k4-m4, bt-pairwise-m4, 
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from rich.console import Console
-
-    from rankrl.report.build import build_report
-    from rankrl.report.load import load_csv, load_run_dirs
-    from rankrl.report.paper import paper_results_path
-
     if (args.runs_dir is None) == (args.from_csv is None):
         raise ConfigError("RUNS_DIR / --from-csv", args.runs_dir or args.from_csv, "exactly one of RUNS_DIR and --from-csv")
     if args.curves_csv is not None and args.from_csv is None:
         raise ConfigError("--curves-csv", str(args.curves_csv), "only with --from-csv (run directories carry their curves)")
     if args.bootstrap_reps < 100:
         raise ConfigError("--bootstrap-reps", args.bootstrap_reps, "an integer >= 100")
+    from rankrl.report.load import load_csv, load_run_dirs
+
     if args.from_csv is not None:
-        source = paper_results_path() if str(args.from_csv) == "paper" else args.from_csv
+        source = args.from_csv
+        if str(source) == "paper":
+            from rankrl.report.paper import paper_results_path
+
+            source = paper_results_path()
         results = load_csv(source, args.curves_csv)
     else:
         results = load_run_dirs(args.runs_dir, args.metric)
+    from rich.console import Console
+
+    from rankrl.report.build import build_report  # the statistics and plotting libraries load only now
+
     report = build_report(results, args.out, compare=args.compare or [], paper=not args.no_paper,
                           bootstrap_reps=args.bootstrap_reps, seed=args.seed)
     console = Console(stderr=True)

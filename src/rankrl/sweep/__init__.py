@@ -3,29 +3,27 @@
 See ``docs/sweeps.md`` for the file format, the backends and the dry-run estimate.
 """
 
-from rankrl.sweep.estimate import RunEstimate, estimate_run
-from rankrl.sweep.execute import RunOutcome, execute_run, train_command
-from rankrl.sweep.orchestrate import dry_run, estimate_sweep, run_sweep
-from rankrl.rundir import has_checkpoint, prepare_run_dir, run_state
-from rankrl.sweep.spec import Resources, RunSpec, SweepSpec, config_key, load_sweep, parse_config_key, parse_sweep
+from rankrl.lazy import lazy_exports
 
-__all__ = [
-    "Resources",
-    "RunEstimate",
-    "RunOutcome",
-    "RunSpec",
-    "SweepSpec",
-    "config_key",
-    "dry_run",
-    "estimate_run",
-    "estimate_sweep",
-    "execute_run",
-    "has_checkpoint",
-    "load_sweep",
-    "parse_config_key",
-    "parse_sweep",
-    "prepare_run_dir",
-    "run_state",
-    "run_sweep",
-    "train_command",
-]
+_EXPORTS = {
+    "Resources": "rankrl.sweep.spec",
+    "RunEstimate": "rankrl.sweep.estimate",
+    "RunOutcome": "rankrl.sweep.execute",
+    "RunSpec": "rankrl.sweep.spec",
+    "SweepSpec": "rankrl.sweep.spec",
+    "config_key": "rankrl.sweep.spec",
+    "dry_run": "rankrl.sweep.orchestrate",
+    "estimate_run": "rankrl.sweep.estimate",
+    "estimate_sweep": "rankrl.sweep.orchestrate",
+    "execute_run": "rankrl.sweep.execute",
+    "has_checkpoint": "rankrl.rundir",
+    "load_sweep": "rankrl.sweep.spec",
+    "parse_config_key": "rankrl.sweep.spec",
+    "parse_sweep": "rankrl.sweep.spec",
+    "prepare_run_dir": "rankrl.rundir",
+    "run_state": "rankrl.rundir",
+    "run_sweep": "rankrl.sweep.orchestrate",
+    "train_command": "rankrl.sweep.execute",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -36,7 +36,6 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from rankrl.sweep.orchestrate import dry_run, run_sweep
     from rankrl.sweep.spec import Resources, load_sweep
 
     extra = _parse_set(args.set or [])
@@ -45,6 +44,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise ConfigError("--steps", args.steps, "an integer >= 0")
         extra["loop.total_steps"] = args.steps
     spec = load_sweep(args.file, extra, only=args.only or None)
+    from rankrl.sweep.orchestrate import dry_run, run_sweep  # the backends load only for a valid sweep
+
     out = Path(args.out) if args.out else spec.default_out()
     if args.dry_run:
         dry_run(spec, out)

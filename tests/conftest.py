@@ -1,11 +1,20 @@
 """Shared test setup: headless MuJoCo rendering and small, deterministic torch."""
 
 import os
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 import pytest  # noqa: E402
+
+import rankrl  # noqa: E402
+
+# The tests start `python -m rankrl ...` in subprocesses; those must run the rankrl
+# imported here (e.g. a checkout on PYTHONPATH), not another copy installed elsewhere.
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    p for p in (str(Path(rankrl.__file__).resolve().parents[1]), os.environ.get("PYTHONPATH")) if p
+)
 
 
 @pytest.fixture(autouse=True)

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-import rankrl
 from rankrl.cli import build_train_config, main, make_parser
 
 
@@ -108,10 +105,7 @@ def test_help_and_bad_options_answer_before_the_heavy_libraries_load(argv, messa
         f"print('loaded:', [m for m in {HEAVY_MODULES!r} if m in sys.modules])\n"
         "sys.exit(code)\n"
     )
-    source_root = str(Path(rankrl.__file__).parents[1])  # the rankrl under test, whatever is installed
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([source_root, os.environ.get("PYTHONPATH", "")])}
-    result = subprocess.run([sys.executable, "-c", probe, *argv], cwd=tmp_path, env=env,
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run([sys.executable, "-c", probe, *argv], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert result.returncode == (0 if message is None else 2), result.stderr
     if message is not None:
         assert message in result.stderr

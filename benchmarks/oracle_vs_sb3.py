@@ -296,7 +296,7 @@ def main() -> None:
 
     print(f"\n{args.task} ({args.init_states} starts), {args.preset} sizes, {args.steps:,} steps")
     print(f"{'seed':>4} {'step':>7}  {'rankrl any/end':>15}  {'SB3 any/end':>12}")
-    ratios, bounds, behind = [], [], []
+    ratios, ahead, behind = [], [], []
     for seed, ours, theirs, t_ours, t_theirs in results:
         for a, b in zip(ours, theirs):
             print(f"{seed:>4} {int(a['env_step']):>7}  {a['success_rate']:>7.0%} /{a['success_rate_final']:>5.0%}"
@@ -307,25 +307,27 @@ def main() -> None:
         else:  # one of them never succeeded: when did the other first?
             s_ours, s_theirs = first_success(ours), first_success(theirs)
             reached = f"first success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}"
+            # Only one of them succeeded: a bound from the run's length is all one can say.
             if s_ours is None and s_theirs is not None:
                 behind.append(args.steps / s_theirs)
+            if s_ours is not None and s_theirs is None:
+                ahead.append(args.steps / s_ours)
         print(f"     seed {seed}: rankrl {_seconds(t_ours)}, SB3 {_seconds(t_theirs, 'read from the cache')}; {reached}")
-        if level > 0 and s_ours is not None:
-            # SB3 never reaching the level counts as needing the whole run.
-            ratios.append((s_theirs if s_theirs is not None else args.steps) / s_ours)
-        elif steps_to(ours, 0.5) is not None and steps_to(theirs, 0.5) is None:
-            # No success level both reach: SB3 never succeeded.  A lower bound is all one can say.
-            bounds.append(args.steps / steps_to(ours, 0.5))
+        if level > 0:
+            ratios.append(s_theirs / s_ours)
     # one line per kind of seed: a ratio where both reached a level, bounds where only one succeeded
     if ratios:
-        print(f"\nratio (SB3 steps / rankrl steps to the same success, mean over seeds): {np.mean(ratios):.2f}x")
-    if bounds:
-        print(f"\nratio: SB3 never reached 50 % success in {args.steps:,} steps and rankrl did, so SB3 needs more "
-              f"than {min(bounds):.1f}x rankrl's steps (the lowest bound over seeds)")
+        print(f"\nratio (SB3 steps / rankrl steps to the same success, mean over {len(ratios)} of "
+              f"{len(results)} seeds): {np.mean(ratios):.2f}x")
+    if ahead:
+        print(f"\nratio: above {min(ahead):.2f}x on {len(ahead)} seed(s): rankrl succeeded and SB3 never did in "
+              f"{args.steps:,} steps, so SB3 needs more than {min(ahead):.2f}x rankrl's steps to its first success "
+              "(the lowest bound over those seeds)")
     if behind:
-        print(f"\nratio: below {1 / min(behind):.2f}x: SB3 succeeded and rankrl never did in {args.steps:,} steps, so "
-              f"rankrl needs more than {min(behind):.1f}x SB3's steps to its first success (the lowest bound over seeds)")
-    if not (ratios or bounds or behind):
+        print(f"\nratio: below {1 / min(behind):.2f}x on {len(behind)} seed(s): SB3 succeeded and rankrl never did in "
+              f"{args.steps:,} steps, so rankrl needs more than {min(behind):.1f}x SB3's steps to its first success "
+              "(the lowest bound over those seeds)")
+    if not (ratios or ahead or behind):
         print("\nratio: undefined (neither succeeded)")
 
 

@@ -154,7 +154,7 @@ def test_sb3_only_trains_for_an_unfinished_run_and_the_comparison_reuses_it(tmp_
     assert fake_sb3.calls == 1 and "curve read from" in out
     assert "seed 0: rankrl 1,235 s, SB3 read from the cache; steps to 50% success: rankrl 300, SB3 300" in out
     # rankrl first reaches 50 % at step 300; the fake SB3 (1/6, 2/6, ...) at step 300 too.
-    assert "ratio (SB3 steps / rankrl steps to the same success, mean over seeds): 1.00x" in out
+    assert "ratio (SB3 steps / rankrl steps to the same success, mean over 1 of 1 seeds): 1.00x" in out
 
 
 def test_a_run_that_never_succeeds_is_bounded_by_sb3s_first_success(tmp_path, fake_sb3, monkeypatch, capsys):
@@ -165,6 +165,25 @@ def test_a_run_that_never_succeeds_is_bounded_by_sb3s_first_success(tmp_path, fa
     assert "first success: rankrl never, SB3 100" in out and "steps to 0%" not in out
     assert "ratio: below 0.17x" in out and "more than 6.0x SB3's steps to its first success" in out
     assert "undefined" not in out
+
+
+def test_seeds_where_only_one_learner_succeeds_each_give_their_own_bound(tmp_path, monkeypatch, capsys):
+    def sb3_succeeds_only_for_seed_1(cfg):  # seed 0: never; seed 1: 1/6, 2/6, ... from step 100
+        n = cfg.loop.total_steps // 100
+        return curve(*[(i + 1) / n if cfg.loop.seed == 1 else 0.0 for i in range(n)], every=100)
+
+    monkeypatch.setattr(bench, "sb3_curve", sb3_succeeds_only_for_seed_1)
+    ahead = write_run(tmp_path / "seed0", successes=(0.0, 0.0, 0.2, 0.1, 0.0, 0.0))
+    behind = write_run(tmp_path / "seed1", successes=(0.0,) * 6)
+    config = oracle_config(**{"loop.seed": 1})
+    config.save(behind / "config.json")
+    run_main(monkeypatch, "--ours", str(ahead), str(behind), "--no-cache")
+    out = capsys.readouterr().out
+    assert "seed 0: rankrl time not recorded, SB3" in out and "first success: rankrl 300, SB3 never" in out
+    assert "first success: rankrl never, SB3 100" in out
+    # 600 steps: SB3 needs more than 600 / 300 = 2x rankrl's steps on seed 0, rankrl more than 6x SB3's on seed 1
+    assert "ratio: above 2.00x on 1 seed(s)" in out and "ratio: below 0.17x on 1 seed(s)" in out
+    assert "mean over" not in out and "undefined" not in out
 
 
 def test_bad_arguments_are_refused_with_the_reason(tmp_path, fake_sb3, monkeypatch):

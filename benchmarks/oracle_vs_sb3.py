@@ -307,7 +307,7 @@ def main() -> None:
         else:  # one of them never succeeded: when did the other first?
             s_ours, s_theirs = first_success(ours), first_success(theirs)
             reached = f"first success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}"
-            # Only one of them succeeded: a bound from the run's length is all one can say.
+            # where only one succeeded, a bound from the run's length is all one can say
             if s_ours is None and s_theirs is not None:
                 behind.append(args.steps / s_theirs)
             if s_ours is not None and s_theirs is None:

@@ -12,17 +12,20 @@ import sys
 from typing import Any, Callable
 
 
-def lazy_exports(package: str, exports: dict[str, str]) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
-    """A module ``__getattr__`` and ``__dir__`` for ``package``.
+def lazy_exports(
+    package: str, modules: dict[str, tuple[str, ...]]
+) -> tuple[Callable[[str], Any], Callable[[], list[str]], list[str]]:
+    """A module ``__getattr__``, ``__dir__`` and ``__all__`` for ``package``.
 
     Args:
         package: the package's ``__name__``.
-        exports: each public name and the module that defines it.
+        modules: each module and the public names it defines, as an ``import`` line would list them.
 
     Returns:
-        ``(__getattr__, __dir__)``: assign both in the package's ``__init__``.  The first
+        ``(__getattr__, __dir__, __all__)``: assign all three in the package's ``__init__``.  The first
         access to a name imports its module and caches the value in the package.
     """
+    exports = {name: module for module, names in modules.items() for name in names}
 
     def __getattr__(name: str) -> Any:
         module = exports.get(name)
@@ -35,4 +38,4 @@ def lazy_exports(package: str, exports: dict[str, str]) -> tuple[Callable[[str],
     def __dir__() -> list[str]:
         return sorted(set(vars(sys.modules[package])) | set(exports))
 
-    return __getattr__, __dir__
+    return __getattr__, __dir__, sorted(exports)

@@ -5,25 +5,11 @@ See ``docs/sweeps.md`` for the file format, the backends and the dry-run estimat
 
 from rankrl.lazy import lazy_exports
 
-_EXPORTS = {
-    "Resources": "rankrl.sweep.spec",
-    "RunEstimate": "rankrl.sweep.estimate",
-    "RunOutcome": "rankrl.sweep.execute",
-    "RunSpec": "rankrl.sweep.spec",
-    "SweepSpec": "rankrl.sweep.spec",
-    "config_key": "rankrl.sweep.spec",
-    "dry_run": "rankrl.sweep.orchestrate",
-    "estimate_run": "rankrl.sweep.estimate",
-    "estimate_sweep": "rankrl.sweep.orchestrate",
-    "execute_run": "rankrl.sweep.execute",
-    "has_checkpoint": "rankrl.rundir",
-    "load_sweep": "rankrl.sweep.spec",
-    "parse_config_key": "rankrl.sweep.spec",
-    "parse_sweep": "rankrl.sweep.spec",
-    "prepare_run_dir": "rankrl.rundir",
-    "run_state": "rankrl.rundir",
-    "run_sweep": "rankrl.sweep.orchestrate",
-    "train_command": "rankrl.sweep.execute",
+_MODULES = {
+    "rankrl.sweep.spec": ("Resources", "RunSpec", "SweepSpec", "config_key", "load_sweep", "parse_config_key", "parse_sweep"),
+    "rankrl.sweep.estimate": ("RunEstimate", "estimate_run"),
+    "rankrl.sweep.execute": ("RunOutcome", "execute_run", "train_command"),
+    "rankrl.sweep.orchestrate": ("dry_run", "estimate_sweep", "run_sweep"),
+    "rankrl.rundir": ("has_checkpoint", "prepare_run_dir", "run_state"),
 }
-__all__ = sorted(_EXPORTS)
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _MODULES)

@@ -304,6 +304,7 @@ def main() -> None:
         level, s_ours, s_theirs = compare(ours, theirs)
         if level > 0:
             reached = f"steps to {level:.0%} success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}"
+            ratios.append(s_theirs / s_ours)
         else:  # one of them never succeeded: when did the other first?
             s_ours, s_theirs = first_success(ours), first_success(theirs)
             reached = f"first success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}"
@@ -313,8 +314,6 @@ def main() -> None:
             if s_ours is not None and s_theirs is None:
                 ahead.append(args.steps / s_ours)
         print(f"     seed {seed}: rankrl {_seconds(t_ours)}, SB3 {_seconds(t_theirs, 'read from the cache')}; {reached}")
-        if level > 0:
-            ratios.append(s_theirs / s_ours)
     # one line per kind of seed: a ratio where both reached a level, bounds where only one succeeded
     if ratios:
         print(f"\nratio (SB3 steps / rankrl steps to the same success, mean over {len(ratios)} of "

@@ -257,3 +257,23 @@ def test_each_run_names_the_commits_it_was_trained_at(tmp_path):
     header = (out / "report.md").read_text().split("## ")[0]
     assert f"`{'a' * 12}` (1)" in header and "`unknown` (1)" in header
     assert "1 older run does not record it" in header
+
+
+def test_paired_tests_say_why_there_are_none(tmp_path):
+    def section(root: Path) -> str:
+        out = tmp_path / f"report-{root.name}"
+        build_report(load_run_dirs(root), out, bootstrap_reps=100)
+        return (out / "report.md").read_text().split("## Paired t-tests")[1].split("## ")[0]
+
+    reference = tmp_path / "reference"  # PL against the Oracle only: nothing is tested by default
+    for seed in (0, 1):
+        write_run(reference, "drawer-open", "pl", seed, 0.5)
+        write_run(reference, "drawer-open", "oracle", seed, 1.0)
+    text = section(reference)
+    assert "No pair of configurations to test" in text and "--compare" in text
+
+    unmatched = tmp_path / "unmatched"  # a PL vs BT-Kwise pair, but no seed in common
+    write_run(unmatched, "drawer-open", "pl", 0, 0.5)
+    write_run(unmatched, "drawer-open", "bt-kwise", 1, 0.4)
+    text = section(unmatched)
+    assert "No comparison had two or more matched seeds" in text and "No pair of configurations" not in text

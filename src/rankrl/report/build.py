@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from rankrl.report import plots
-from rankrl.report.compare import default_comparisons, parse_comparison, run_comparisons
+from rankrl.report.compare import Comparison, default_comparisons, parse_comparison, run_comparisons
 from rankrl.report.load import CURVE_COLUMNS, METRIC_COLUMNS, RESULT_COLUMNS, Results
 from rankrl.report.naming import add_labels, base_m, ordered_labels, ordered_tasks, task_title
 from rankrl.report.paper import compare_with_paper
@@ -163,8 +163,13 @@ def _learning_curves(ctx: _Context) -> str:
                    f"across seeds, bands ± one SEM.{note}\n\n![learning curves](figures/learning_curves.png)\n")
 
 
-def _paired_tests(ctx: _Context, stats: pd.DataFrame) -> str:
+def _paired_tests(ctx: _Context, stats: pd.DataFrame, comparisons: Sequence[Comparison]) -> str:
     text = "## Paired t-tests\n\n"
+    if not comparisons:
+        return text + ctx.missing(
+            "No pair of configurations to test: the default tests compare PL with BT-Kwise at the same K, M and "
+            "sampling, and this input has no such pair. The Oracle is the reference and is not tested against; "
+            "`rankrl report --compare 'KEY vs KEY'` adds a test.")
     if stats.empty:
         return text + ctx.missing("No comparison had two or more matched seeds: no tests.")
     return text + write_stats(stats, ctx.tables) + (
@@ -294,7 +299,7 @@ def build_report(
     report.stats.to_csv(out / "stats.csv", index=False)
     report.files += [out / "final_success.csv", out / "runs.csv", out / "stats.csv"]
 
-    sections = [_header(ctx), _final_success(ctx), _learning_curves(ctx), _paired_tests(ctx, report.stats),
+    sections = [_header(ctx), _final_success(ctx), _learning_curves(ctx), _paired_tests(ctx, report.stats, comparisons),
                 _aggregates(ctx), _teacher_cost(ctx), _label_quality(ctx)]
     if paper:
         sections.append(_paper_comparison(ctx))

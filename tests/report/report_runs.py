@@ -30,13 +30,15 @@ def write_run(
     pairwise_accuracy: Optional[float] = None,
     finished: bool = True,
     provenance: Optional[list[dict]] = None,
+    init_states: Optional[str] = None,
 ) -> Path:
     """One run directory: config.json, eval.csv and (when finished) summary.json."""
     run_dir = root / f"{task}-{method}-k{k}-m{m}-{sampling}-s{seed}"
     run_dir.mkdir(parents=True)
     cfg = apply_overrides(get_preset("quickstart"), {
         "env.task": f"{task}-v3", "loop.method": method, "loop.k": k, "loop.m": m,
-        "loop.sampling": sampling, "loop.seed": seed, "log.out": str(run_dir)})
+        "loop.sampling": sampling, "loop.seed": seed, "log.out": str(run_dir),
+        **({"env.init_states": init_states} if init_states else {})})
     cfg.save(run_dir / "config.json")
     curve = curve if curve is not None else [(5000, final / 2), (10000, final)]
     with (run_dir / "eval.csv").open("w", newline="") as f:

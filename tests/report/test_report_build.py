@@ -277,3 +277,46 @@ def test_paired_tests_say_why_there_are_none(tmp_path):
     write_run(unmatched, "drawer-open", "bt-kwise", 1, 0.4)
     text = section(unmatched)
     assert "No comparison had two or more matched seeds" in text and "No pair of configurations" not in text
+
+
+def test_only_runs_from_the_papers_start_are_compared_with_it(tmp_path):
+    """Runs from MT1's starts learn a harder task: no paper row, no star, and a note that says why."""
+    out = tmp_path / "report"  # both reports go here: the second must not keep the first's paper table
+
+    def comparison(root: Path) -> tuple[str, Path]:
+        build_report(load_run_dirs(root), out, bootstrap_reps=100)
+        return (out / "report.md").read_text().split("## Comparison with the paper")[1].split("## ")[0], out
+
+    fixed = tmp_path / "fixed"
+    for seed, value in enumerate((1.0, 0.8)):
+        write_run(fixed, "drawer-open", "oracle", seed, value, init_states="fixed")
+    text, out = comparison(fixed)
+    (row,) = pd.read_csv(out / "tables" / "paper_comparison.csv").to_dict("records")
+    assert (row["task"], row["key"], row["ours_n"]) == ("drawer-open", "oracle", 2)
+    assert row["ours_mean"] == pytest.approx(0.9) and "Not compared" not in text
+    assert list(pd.read_csv(out / "final_success.csv")["init_states"]) == ["fixed", "fixed"]
+
+    (out / "notes.md").write_text("mine")  # not the report's: a rebuild leaves it alone
+    mt1 = tmp_path / "mt1"
+    for seed in (0, 1):
+        write_run(mt1, "drawer-open", "oracle", seed, 0.1, init_states="mt1")
+    write_run(mt1, "cartpole", "pl", 0, 1.0, m=3)  # not a paper cell: not counted as left out
+    text, out = comparison(mt1)
+    assert "Not compared with the paper: 2 runs of its cells start from `mt1` states" in text
+    assert "`fixed` start" in text and not (out / "tables" / "paper_comparison.csv").exists()
+    assert not (out / "figures" / "paper_comparison.png").exists() and (out / "notes.md").read_text() == "mine"
+    curves = (out / "report.md").read_text().split("## Learning curves")[1].split("## ")[0]
+    assert "carry no star" in curves and "Stars at 100,000 steps" not in curves
+
+    again = tmp_path / "again"  # the report's own CSV says where the runs started, so it is still left out
+    build_report(load_csv(out / "final_success.csv"), again, bootstrap_reps=100)
+    assert "Not compared with the paper: 2 runs" in (again / "report.md").read_text()
+
+
+def test_a_csv_with_an_unknown_start_is_refused(tmp_path):
+    path = tmp_path / "final_success.csv"
+    pd.DataFrame({"task": ["drawer-open"], "method": ["oracle"], "k": [None], "m": [None], "seed": [0],
+                  "final_success": [1.0], "init_states": ["mt10"]}).to_csv(path, index=False)
+    with pytest.raises(ConfigError) as error:
+        load_csv(path)
+    assert "init_states" in str(error.value) and "mt10" in str(error.value) and "'mt1'" in str(error.value)

@@ -3,7 +3,7 @@
 Layout of REPORT_DIR::
 
     report.md              every table and figure, with the methods used
-    final_success.csv      task, method, k, m, seed, final_success, sampling (one row per run)
+    final_success.csv      task, method, k, m, seed, final_success, sampling, init_states (one row per run)
     stats.csv              task, k, comparison, t, df, p, p_holm, family, n, mean_a, mean_b, mean_diff
     runs.csv               every per-run number known (teacher usage, label quality, run_dir)
     learning_curves.csv    task, method, k, m, seed, env_step, success_rate, sampling (when known)
@@ -28,7 +28,7 @@ from rankrl.report import plots
 from rankrl.report.compare import Comparison, default_comparisons, parse_comparison, run_comparisons
 from rankrl.report.load import CURVE_COLUMNS, METRIC_COLUMNS, RESULT_COLUMNS, Results
 from rankrl.report.naming import add_labels, base_m, ordered_labels, ordered_tasks, task_title
-from rankrl.report.paper import compare_with_paper
+from rankrl.report.paper import PAPER_INIT_STATES, compare_with_paper, not_comparable
 from rankrl.report.stats import performance_profile
 from rankrl.report.summaries import (
     aggregates_table,
@@ -159,6 +159,8 @@ def _learning_curves(ctx: _Context) -> str:
                                                     ctx.figure("learning_curves"), paper_marks=marks))
     note = (" Stars at 100,000 steps mark the paper's final success (mean ± SEM over its seeds) for the same "
             "configuration." if marks else "")
+    if ctx.paper and not not_comparable(ctx.runs).empty:
+        note += " Runs that start elsewhere than the paper's episodes carry no star (see the comparison with the paper)."
     return text + ("Success rate of the deterministic evaluation against environment steps; lines are the mean "
                    f"across seeds, bands ± one SEM.{note}\n\n![learning curves](figures/learning_curves.png)\n")
 
@@ -239,11 +241,24 @@ def _label_quality(ctx: _Context) -> str:
         "![label quality](figures/label_quality.png)\n")
 
 
+def _other_starts_note(runs: pd.DataFrame) -> str:
+    """Why runs of the paper's cells are not compared with it ('' when every such run is)."""
+    left_out = not_comparable(runs)
+    if left_out.empty:
+        return ""
+    starts = " and ".join(f"`{mode}`" for mode in sorted(set(left_out["init_states"])))
+    runs_word = "run" if len(left_out) == 1 else "runs"
+    return (f"Not compared with the paper: {len(left_out)} {runs_word} of its cells start from {starts} states "
+            f"(`env.init_states`), and the paper's episodes start from the `{PAPER_INIT_STATES}` start that the "
+            "`paper` preset uses (docs/learning.md, section 1); a difference would measure the start, not the method.")
+
+
 def _paper_comparison(ctx: _Context) -> str:
     text = "## Comparison with the paper\n\n"
     table = compare_with_paper(ctx.runs)
+    other_starts = _other_starts_note(ctx.runs)
     if table.empty:
-        return text + "No task and configuration of this input appears in the paper's tables.\n"
+        return text + (other_starts or "No task and configuration of this input appears in the paper's tables.") + "\n"
     shown = table.assign(
         task=table["task"].map(task_title),
         ours=[_pct(m, s) for m, s in zip(table["ours_mean"], table["ours_sem"])],
@@ -259,7 +274,8 @@ def _paper_comparison(ctx: _Context) -> str:
                         "difference_sem is the difference over the SEM of a difference, sqrt(SEM_ours² + SEM_paper²) "
                         "(a single seed has no SEM and counts 0).  The configurations match by method, K and M only: "
                         "the teacher is not compared (the paper's was a VLM)."
-                        "\n\n![paper comparison](figures/paper_comparison.png)\n")
+                        + (f"  {other_starts}" if other_starts else "")
+                        + "\n\n![paper comparison](figures/paper_comparison.png)\n")
 
 
 def _appendix(ctx: _Context) -> str:
@@ -270,6 +286,21 @@ def _appendix(ctx: _Context) -> str:
 
 
 # --------------------------------------------------------------------------- entry point
+
+
+_TOP_LEVEL_OUTPUTS = ("report.md", "final_success.csv", "stats.csv", "runs.csv", "learning_curves.csv")
+
+
+def _clear_previous_build(out: Path) -> None:
+    """Remove what an earlier build wrote into ``out``, so a table or figure this build has no data for is not left stale.
+
+    Only the report's own files go: the top-level outputs by name, and the tables
+    (.csv, .tex) and figures (.png) in its ``tables/`` and ``figures/`` folders.
+    """
+    stale = [out / name for name in _TOP_LEVEL_OUTPUTS]
+    stale += [*(out / "tables").glob("*.csv"), *(out / "tables").glob("*.tex"), *(out / "figures").glob("*.png")]
+    for path in stale:
+        path.unlink(missing_ok=True)
 
 
 def build_report(
@@ -285,6 +316,7 @@ def build_report(
     out = Path(out)
     for directory in (out, out / "tables", out / "figures"):
         directory.mkdir(parents=True, exist_ok=True)
+    _clear_previous_build(out)
     base = base_m(results.runs)
     runs = _ordered(add_labels(results.runs, base))
     comparisons = default_comparisons(runs, base) + [parse_comparison(text, base) for text in compare]
@@ -292,9 +324,9 @@ def build_report(
     ctx = _Context(results, runs, base, ordered_labels(runs), ordered_tasks(runs), out, report, bootstrap_reps, seed,
                    paper)
 
-    _csv_ints(runs[RESULT_COLUMNS + ["sampling"]]).to_csv(out / "final_success.csv", index=False)
+    _csv_ints(runs[RESULT_COLUMNS + ["sampling", "init_states"]]).to_csv(out / "final_success.csv", index=False)
     extra = [c for c in METRIC_COLUMNS + ["code", "run_dir"] if c in runs]
-    _csv_ints(runs[RESULT_COLUMNS + ["sampling", "label"] + extra]).to_csv(out / "runs.csv", index=False)
+    _csv_ints(runs[RESULT_COLUMNS + ["sampling", "init_states", "label"] + extra]).to_csv(out / "runs.csv", index=False)
     report.stats = run_comparisons(runs, comparisons, base)
     report.stats.to_csv(out / "stats.csv", index=False)
     report.files += [out / "final_success.csv", out / "runs.csv", out / "stats.csv"]

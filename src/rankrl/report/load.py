@@ -1,7 +1,8 @@
 """Read results: run directories (config.json, summary.json, eval.csv) or CSVs in final_success.csv format.
 
-One row per run: ``task, method, k, m, seed, final_success`` (+ ``sampling`` and
-whatever per-run numbers are known: teacher usage, label quality).  K is kept
+One row per run: ``task, method, k, m, seed, final_success`` (+ ``sampling``,
+``init_states`` where known, and whatever per-run numbers are known: teacher
+usage, label quality).  K is kept
 only for the listwise methods and M only for methods that ask a teacher, so a
 CSV that writes ``k=2`` for BT-Pairwise or ``m=4`` for Oracle means the same
 configuration as one that leaves them empty.
@@ -17,7 +18,7 @@ from typing import Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from rankrl.config import METHODS, SAMPLINGS
+from rankrl.config import INIT_STATES, METHODS, SAMPLINGS
 from rankrl.errors import ConfigError
 from rankrl.methods import LISTWISE, QUERYLESS
 from rankrl.provenance import code_label
@@ -25,7 +26,7 @@ from rankrl.sweep.spec import config_key
 from rankrl.task_names import short_name
 
 RESULT_COLUMNS = ["task", "method", "k", "m", "seed", "final_success"]
-"""The final_success.csv format (``sampling`` may follow; default ``uniform``)."""
+"""The final_success.csv format (``sampling`` may follow, default ``uniform``; ``init_states`` may follow, default unknown)."""
 CURVE_COLUMNS = ["task", "method", "k", "m", "seed", "env_step", "success_rate"]
 METRIC_COLUMNS = [
     "teacher_requests",
@@ -60,10 +61,13 @@ def normalise(frame: pd.DataFrame, where: str) -> pd.DataFrame:
     if "sampling" not in frame:
         frame["sampling"] = "uniform"
     frame["sampling"] = frame["sampling"].fillna("uniform").astype(str)
+    if "init_states" not in frame:
+        frame["init_states"] = pd.NA
+    frame["init_states"] = frame["init_states"].astype("object").where(frame["init_states"].notna(), pd.NA)
     frame["task"] = frame["task"].astype(str).map(short_name)
     frame["method"] = frame["method"].astype(str)
-    for column, valid in (("method", METHODS), ("sampling", SAMPLINGS)):
-        bad = sorted(set(frame[column]) - set(valid))
+    for column, valid in (("method", METHODS), ("sampling", SAMPLINGS), ("init_states", INIT_STATES)):
+        bad = sorted(set(frame[column].dropna()) - set(valid))
         if bad:
             raise ConfigError(f"{where}: column {column}", bad[0], f"one of {list(valid)}")
     for column in ("k", "m", "seed"):
@@ -138,6 +142,7 @@ def _run_row(run_dir: Path, success_key: str) -> tuple[dict, pd.DataFrame]:
         "seed": loop["seed"],
         "final_success": np.nan if success is None else float(success),
         "sampling": loop.get("sampling", "uniform"),
+        "init_states": config["env"].get("init_states"),
         "code": code_label(summary.get("provenance")),
         "run_dir": str(run_dir),
     }

@@ -4,6 +4,13 @@ side-by-side comparison with ours.
 The data file transcribes the paper's appendix tables: the per-seed tables of the
 three tasks (M = 4), the M = 1 ablation on Drawer Open, and the state-diverse
 sampling tables (PL, K = 3).  Success is a fraction of the 20 evaluation episodes.
+
+Only runs that start where the paper's episodes start are compared: the
+``paper`` preset's ``env.init_states`` (``fixed``; docs/learning.md, section 1).
+A run from Meta-World's ``mt1`` starts, or from fresh ``random`` ones, learns a
+harder task than the paper's, and a difference from the paper's number would
+measure the start, not the method.  An input that does not say where its runs
+start (a CSV without ``init_states``) is compared as given.
 """
 
 from __future__ import annotations
@@ -13,9 +20,14 @@ from importlib import resources
 import numpy as np
 import pandas as pd
 
+from rankrl.config import paper_preset
 from rankrl.report.load import read_results_csv
 from rankrl.report.naming import task_sort_key
 from rankrl.report.stats import mean_sem
+
+
+PAPER_INIT_STATES = paper_preset().env.init_states
+"""Where the paper's episodes start, as the ``paper`` preset reads the paper."""
 
 
 def paper_results_path() -> str:
@@ -38,16 +50,35 @@ def sem_units(difference: float, sem_a: float, sem_b: float) -> float:
     return difference / combined if combined > 0 else float("nan")
 
 
+def _starts_elsewhere(runs: pd.DataFrame) -> pd.Series:
+    """True for the runs known to start elsewhere than the paper's episodes."""
+    if "init_states" not in runs:
+        return pd.Series(False, index=runs.index)
+    return runs["init_states"].notna() & (runs["init_states"] != PAPER_INIT_STATES)
+
+
+def _paper_cells(paper: pd.DataFrame) -> dict[tuple[str, str], np.ndarray]:
+    return {key: group["final_success"].to_numpy() for key, group in paper.groupby(["task", "key"])}
+
+
+def not_comparable(runs: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The runs of a (task, configuration) the paper has that :func:`compare_with_paper` leaves out: they start elsewhere."""
+    theirs = _paper_cells(paper_results() if paper is None else paper)
+    in_paper = pd.Series([(t, k) in theirs for t, k in zip(runs["task"], runs["key"])], index=runs.index, dtype=bool)
+    return runs[in_paper & _starts_elsewhere(runs)]
+
+
 def compare_with_paper(runs: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
     """Mean ± SEM of ours and the paper's for every (task, configuration) both have; empty if none.
 
-    ``difference`` is ours minus the paper's; ``difference_sem`` the same in SEM units
-    (:func:`sem_units`): how many standard errors of the difference it spans.
+    Runs that start elsewhere than the paper's episodes are left out (see the module
+    docstring and :func:`not_comparable`).  ``difference`` is ours minus the paper's;
+    ``difference_sem`` the same in SEM units (:func:`sem_units`): how many standard
+    errors of the difference it spans.
     """
-    paper = paper_results() if paper is None else paper
+    theirs = _paper_cells(paper_results() if paper is None else paper)
     rows = []
-    ours_groups = runs.groupby(["task", "key"], sort=False)
-    theirs = {key: group["final_success"].to_numpy() for key, group in paper.groupby(["task", "key"])}
+    ours_groups = runs[~_starts_elsewhere(runs)].groupby(["task", "key"], sort=False)
     for (task, key), group in ours_groups:
         if (task, key) not in theirs:
             continue

@@ -18,6 +18,7 @@ Each section of report.md is one function below, in the order they appear.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -28,7 +29,7 @@ from rankrl.report import plots
 from rankrl.report.compare import Comparison, default_comparisons, parse_comparison, run_comparisons
 from rankrl.report.load import CURVE_COLUMNS, METRIC_COLUMNS, RESULT_COLUMNS, Results
 from rankrl.report.naming import add_labels, base_m, ordered_labels, ordered_tasks, task_title
-from rankrl.report.paper import PAPER_INIT_STATES, compare_with_paper, not_comparable
+from rankrl.report.paper import PAPER_INIT_STATES, compare_with_paper, not_comparable, paper_results
 from rankrl.report.stats import performance_profile
 from rankrl.report.summaries import (
     aggregates_table,
@@ -75,6 +76,20 @@ class _Context:
 
     def figure(self, name: str) -> Path:
         return self.out / "figures" / f"{name}.png"
+
+    @cached_property
+    def paper_table(self) -> pd.DataFrame:
+        """:func:`compare_with_paper` of these runs (read once: two sections use it)."""
+        return compare_with_paper(self.runs, self._paper_runs)
+
+    @cached_property
+    def left_out_of_paper(self) -> pd.DataFrame:
+        """The runs of the paper's cells that start elsewhere (:func:`not_comparable`)."""
+        return not_comparable(self.runs, self._paper_runs)
+
+    @cached_property
+    def _paper_runs(self) -> pd.DataFrame:
+        return paper_results()
 
     def missing(self, note: str) -> str:
         self.report.notes.append(note)
@@ -153,13 +168,13 @@ def _learning_curves(ctx: _Context) -> str:
     ctx.report.files.append(ctx.out / "learning_curves.csv")
     marks = None
     if ctx.paper:
-        table = compare_with_paper(ctx.runs)
+        table = ctx.paper_table
         marks = {(t, lb): (m, e) for t, lb, m, e in zip(table["task"], table["label"], table["paper_mean"], table["paper_sem"])}
     ctx.report.figures.append(plots.learning_curves(curves, ctx.labels, ordered_tasks(curves),
                                                     ctx.figure("learning_curves"), paper_marks=marks))
     note = (" Stars at 100,000 steps mark the paper's final success (mean ± SEM over its seeds) for the same "
             "configuration." if marks else "")
-    if ctx.paper and not not_comparable(ctx.runs).empty:
+    if ctx.paper and not ctx.left_out_of_paper.empty:
         note += " Runs that start elsewhere than the paper's episodes carry no star (see the comparison with the paper)."
     return text + ("Success rate of the deterministic evaluation against environment steps; lines are the mean "
                    f"across seeds, bands ± one SEM.{note}\n\n![learning curves](figures/learning_curves.png)\n")
@@ -241,9 +256,9 @@ def _label_quality(ctx: _Context) -> str:
         "![label quality](figures/label_quality.png)\n")
 
 
-def _other_starts_note(runs: pd.DataFrame) -> str:
+def _other_starts_note(ctx: _Context) -> str:
     """Why runs of the paper's cells are not compared with it ('' when every such run is)."""
-    left_out = not_comparable(runs)
+    left_out = ctx.left_out_of_paper
     if left_out.empty:
         return ""
     starts = " and ".join(f"`{mode}`" for mode in sorted(set(left_out["init_states"])))
@@ -255,8 +270,8 @@ def _other_starts_note(runs: pd.DataFrame) -> str:
 
 def _paper_comparison(ctx: _Context) -> str:
     text = "## Comparison with the paper\n\n"
-    table = compare_with_paper(ctx.runs)
-    other_starts = _other_starts_note(ctx.runs)
+    table = ctx.paper_table
+    other_starts = _other_starts_note(ctx)
     if table.empty:
         return text + (other_starts or "No task and configuration of this input appears in the paper's tables.") + "\n"
     shown = table.assign(

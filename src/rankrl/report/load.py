@@ -63,7 +63,6 @@ def normalise(frame: pd.DataFrame, where: str) -> pd.DataFrame:
     frame["sampling"] = frame["sampling"].fillna("uniform").astype(str)
     if "init_states" not in frame:
         frame["init_states"] = pd.NA
-    frame["init_states"] = frame["init_states"].astype("object").where(frame["init_states"].notna(), pd.NA)
     frame["task"] = frame["task"].astype(str).map(short_name)
     frame["method"] = frame["method"].astype(str)
     for column, valid in (("method", METHODS), ("sampling", SAMPLINGS), ("init_states", INIT_STATES)):

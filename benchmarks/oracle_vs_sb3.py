@@ -33,6 +33,9 @@ rankrl's instead of after it:
 
     python benchmarks/oracle_vs_sb3.py --sb3-only --ours runs/mt1/drawer-open/oracle/seed0   # while that run trains
     python benchmarks/oracle_vs_sb3.py --ours runs/mt1/drawer-open/oracle/seed0              # once it has finished
+
+A killed SB3 run keeps a resume point beside its curve (``<curve>.resume/``),
+saved after every evaluation, and the same command goes on from there.
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ import dataclasses
 import hashlib
 import json
 import os
+import random
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -66,8 +71,12 @@ def rankrl_curve(cfg: Any, out: Path) -> list[dict[str, float]]:
     return read_eval(out)
 
 
-def sb3_curve(cfg: Any) -> list[dict[str, float]]:
-    """Train Stable-Baselines3's SAC at ``cfg``'s sizes on rankrl's env; evaluation rows as for rankrl."""
+def sb3_curve(cfg: Any, resume: Path | None = None) -> list[dict[str, float]]:
+    """Train Stable-Baselines3's SAC at ``cfg``'s sizes on rankrl's env; evaluation rows as for rankrl.
+
+    With ``resume``, the run saves a resume point there after every evaluation
+    (see :func:`save_resume_point`) and, if it finds one, continues from the latest.
+    """
     from stable_baselines3 import SAC as SB3SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -75,10 +84,34 @@ def sb3_curve(cfg: Any) -> list[dict[str, float]]:
     env = make_env(cfg.env.task, seed, cfg.env)
     eval_env = make_env(cfg.env.task, seed + EVAL_SEED_OFFSET, cfg.env, pool_seed=seed)
     every = cfg.eval.every_iterations * cfg.loop.steps_per_iteration
+    point = latest_resume_point(resume) if resume is not None else None
     rows: list[dict[str, float]] = []
+    seconds_before = 0.0
+    if point is not None:
+        model, rows, seconds_before = load_resume_point(point, env)
+        print(f"SB3, seed {seed}: resumed at {model.num_timesteps:,} / {cfg.loop.total_steps:,} steps "
+              f"from {point}", flush=True)
+    else:
+        model = SB3SAC(
+            "MlpPolicy",
+            env,
+            learning_rate=s.actor_lr,
+            buffer_size=cfg.loop.buffer_capacity,
+            batch_size=s.batch_size,
+            tau=s.tau,
+            gamma=s.gamma,
+            train_freq=1,
+            gradient_steps=int(round(s.updates_per_step)),
+            policy_kwargs={"net_arch": list(s.hidden)},
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
     started = time.perf_counter()
 
     class Evaluate(BaseCallback):
+        save_due = False
+
         def _on_step(self) -> bool:
             if self.num_timesteps % every == 0:
                 policy = lambda obs: self.model.predict(obs, deterministic=True)[0]
@@ -90,30 +123,74 @@ def sb3_curve(cfg: Any) -> list[dict[str, float]]:
                 # a 100k-step run takes hours: one line per evaluation shows that it is alive
                 print(f"SB3, seed {seed}: {self.num_timesteps:,} / {cfg.loop.total_steps:,} steps, success "
                       f"{r.success_rate:.0%} / {r.success_rate_final:.0%} (any step / end), return "
-                      f"{r.mean_return:,.0f}, {time.perf_counter() - started:,.0f} s", flush=True)
+                      f"{r.mean_return:,.0f}, {seconds_before + time.perf_counter() - started:,.0f} s", flush=True)
+                self.save_due = resume is not None
             return True
 
-    model = SB3SAC(
-        "MlpPolicy",
-        env,
-        learning_rate=s.actor_lr,
-        buffer_size=cfg.loop.buffer_capacity,
-        batch_size=s.batch_size,
-        tau=s.tau,
-        gamma=s.gamma,
-        train_freq=1,
-        gradient_steps=int(round(s.updates_per_step)),
-        policy_kwargs={"net_arch": list(s.hidden)},
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+        def _on_rollout_start(self) -> None:
+            # Saved here, not at the evaluation: by now SB3 has stored the step's
+            # transition and made its gradient update, so nothing is lost or repeated.
+            if self.save_due:
+                save_resume_point(resume, self.model, rows, seconds_before + time.perf_counter() - started)
+                self.save_due = False
+
     try:
-        model.learn(total_timesteps=cfg.loop.total_steps, callback=Evaluate())
+        model.learn(total_timesteps=cfg.loop.total_steps - model.num_timesteps, callback=Evaluate(),
+                    reset_num_timesteps=point is None)
     finally:
         env.close()
         eval_env.close()
     return rows
+
+
+def save_resume_point(folder: Path, model: Any, rows: list[dict[str, float]], seconds: float) -> Path:
+    """Save everything an SB3 run needs to go on: weights and optimisers, replay buffer, RNG states, rows.
+
+    Each point is its own folder, ``step-<steps>``, and ``state.json`` is written
+    last, so a run killed while saving leaves the previous point intact.  Older
+    points are removed once the new one is complete.
+    """
+    point = folder / f"step-{model.num_timesteps:09d}"
+    if point.exists():
+        shutil.rmtree(point)
+    point.mkdir(parents=True)
+    model.save(point / "model.zip")
+    model.save_replay_buffer(point / "replay.pkl")
+    torch.save({"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()},
+               point / "rng.pt")
+    (point / "state.json").write_text(json.dumps({"rows": rows, "seconds": seconds}))
+    for old in folder.glob("step-*"):
+        if old != point:
+            shutil.rmtree(old)
+    return point
+
+
+def latest_resume_point(folder: Path) -> Path | None:
+    """The latest complete resume point in ``folder`` (one with its ``state.json``), or None."""
+    points = sorted(p for p in folder.glob("step-*") if (p / "state.json").is_file())
+    return points[-1] if points else None
+
+
+def load_resume_point(point: Path, env: Any) -> tuple[Any, list[dict[str, float]], float]:
+    """The SB3 model saved at ``point``, on ``env``, with its buffer and RNG states; its rows and seconds.
+
+    SB3 resets the env on loading, so the resumed run begins a fresh episode
+    (every save falls on an episode's end when evaluations do).  The env is
+    reseeded with the step count, so an ``mt1`` run does not replay the pool
+    draws it began with.  The continuation is faithful but not bit-identical to
+    an uninterrupted run.
+    """
+    from stable_baselines3 import SAC as SB3SAC
+
+    model = SB3SAC.load(point / "model.zip", env=env, device="cpu")
+    model.load_replay_buffer(point / "replay.pkl")
+    rng = torch.load(point / "rng.pt", weights_only=False)
+    torch.set_rng_state(rng["torch"])
+    np.random.set_state(rng["numpy"])
+    random.setstate(rng["random"])
+    model.get_env().seed(model.seed + model.num_timesteps)
+    state = json.loads((point / "state.json").read_text())
+    return model, state["rows"], float(state["seconds"])
 
 
 SB3_CURVE_COLUMNS = ("env_step", "success_rate", "success_rate_final", "mean_return")
@@ -145,6 +222,11 @@ def sb3_curve_path(cache: Path, cfg: Any) -> Path:
     return cache / f"{_curve_stem(cfg)}-{cfg.loop.total_steps}.csv"
 
 
+def sb3_resume_folder(cache: Path, cfg: Any) -> Path:
+    """Where an unfinished SB3 run for ``cfg`` keeps its resume points (removed once its curve is written)."""
+    return sb3_curve_path(cache, cfg).with_suffix(".resume")
+
+
 def find_cached_curve(cache: Path, cfg: Any) -> Path | None:
     """The shortest cached curve with ``cfg``'s settings that covers ``cfg.loop.total_steps``, or None."""
     covering = []
@@ -160,14 +242,16 @@ def cached_sb3_curve(cfg: Any, cache: Path | None) -> tuple[list[dict[str, float
 
     A cached longer run serves a shorter one, cut at ``cfg.loop.total_steps``.  A
     newly trained curve is written to a temporary file and renamed, so a killed
-    run leaves no partial curve to be mistaken for a finished one.
+    run leaves no partial curve to be mistaken for a finished one.  It leaves its
+    latest resume point instead, and the next call with the same settings goes on
+    from there.
     """
     found = find_cached_curve(cache, cfg) if cache is not None else None
     if found is not None:
         with found.open(newline="") as f:
             rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
         return [row for row in rows if row["env_step"] <= cfg.loop.total_steps], found
-    rows = sb3_curve(cfg)
+    rows = sb3_curve(cfg, sb3_resume_folder(cache, cfg) if cache is not None else None)
     if cache is not None:
         path = sb3_curve_path(cache, cfg)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -177,6 +261,7 @@ def cached_sb3_curve(cfg: Any, cache: Path | None) -> tuple[list[dict[str, float
             writer.writeheader()
             writer.writerows(rows)
         partial.replace(path)
+        shutil.rmtree(sb3_resume_folder(cache, cfg), ignore_errors=True)
     return rows, None
 
 

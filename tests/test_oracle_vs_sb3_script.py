@@ -46,7 +46,7 @@ class FakeSB3:
     def __init__(self) -> None:
         self.calls = 0
 
-    def __call__(self, cfg) -> list[dict[str, float]]:
+    def __call__(self, cfg, resume=None) -> list[dict[str, float]]:
         self.calls += 1
         every = cfg.eval.every_iterations * cfg.loop.steps_per_iteration
         n = cfg.loop.total_steps // every
@@ -102,7 +102,7 @@ def test_a_settings_sb3_ignores_shares_the_curve(tmp_path, fake_sb3):
 
 
 def test_a_killed_training_leaves_no_curve_behind(tmp_path, monkeypatch):
-    def killed(cfg):
+    def killed(cfg, resume=None):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(bench, "sb3_curve", killed)
@@ -168,7 +168,7 @@ def test_a_run_that_never_succeeds_is_bounded_by_sb3s_first_success(tmp_path, fa
 
 
 def test_seeds_where_only_one_learner_succeeds_each_give_their_own_bound(tmp_path, monkeypatch, capsys):
-    def sb3_succeeds_only_for_seed_1(cfg):  # seed 0: never; seed 1: 1/6, 2/6, ... from step 100
+    def sb3_succeeds_only_for_seed_1(cfg, resume=None):  # seed 0: never; seed 1: 1/6, 2/6, ... from step 100
         n = cfg.loop.total_steps // 100
         return curve(*[(i + 1) / n if cfg.loop.seed == 1 else 0.0 for i in range(n)], every=100)
 
@@ -210,3 +210,67 @@ def test_sb3_really_trains_and_its_curve_is_cached(tmp_path, capsys):
     assert [line.split(":")[1].split(" steps")[0].strip() for line in progress] == ["100 / 200", "200 / 200"]
     again, found = bench.cached_sb3_curve(cfg, tmp_path)
     assert found is not None and again == rows
+
+
+def tiny_sb3_config():
+    return oracle_config(
+        **{"env.task": "cartpole", "loop.total_steps": 200, "env.max_episode_steps": 50, "sac.batch_size": 16}
+    )
+
+
+def test_a_killed_sb3_run_resumes_from_its_last_evaluation(tmp_path, monkeypatch, capsys):
+    cfg = tiny_sb3_config()
+    save = bench.save_resume_point
+
+    def save_then_die(*args, **kwargs):
+        save(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench, "save_resume_point", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        bench.cached_sb3_curve(cfg, tmp_path)
+    folder = bench.sb3_resume_folder(tmp_path, cfg)
+    assert not bench.sb3_curve_path(tmp_path, cfg).exists()
+    point = bench.latest_resume_point(folder)
+    assert point is not None and point.name == "step-000000100"
+    killed_rows = json.loads((point / "state.json").read_text())["rows"]
+    assert [row["env_step"] for row in killed_rows] == [100.0]
+    capsys.readouterr()
+
+    monkeypatch.setattr(bench, "save_resume_point", save)
+    rows, found = bench.cached_sb3_curve(cfg, tmp_path)
+    out = capsys.readouterr().out
+    assert found is None and "resumed at 100 / 200 steps" in out
+    # only the second half was trained again: one evaluation, at 200
+    progress = [line for line in out.splitlines() if line.startswith("SB3, seed 0:") and "success" in line]
+    assert [line.split(":")[1].split(" steps")[0].strip() for line in progress] == ["200 / 200"]
+    assert [row["env_step"] for row in rows] == [100.0, 200.0] and rows[0] == killed_rows[0]
+    # the curve is written and the resume points, weights and buffer, are gone
+    assert bench.sb3_curve_path(tmp_path, cfg).is_file() and not folder.exists()
+
+
+def test_a_resumed_model_carries_its_steps_buffer_and_weights(tmp_path):
+    from stable_baselines3 import SAC as SB3SAC
+
+    from rankrl.envs import make_env
+
+    cfg = tiny_sb3_config()
+    env = make_env(cfg.env.task, 0, cfg.env)
+    model = SB3SAC("MlpPolicy", env, batch_size=16, learning_starts=10, seed=0, device="cpu",
+                   policy_kwargs={"net_arch": [8]})
+    model.learn(60)
+    point = bench.save_resume_point(tmp_path, model, [{"env_step": 50.0}], 1.5)
+    loaded, rows, seconds = bench.load_resume_point(point, make_env(cfg.env.task, 0, cfg.env))
+    assert loaded.num_timesteps == 60 and loaded.replay_buffer.size() == model.replay_buffer.size() == 60
+    assert rows == [{"env_step": 50.0}] and seconds == 1.5
+    for a, b in zip(model.policy.parameters(), loaded.policy.parameters()):
+        assert torch.equal(a, b)
+    assert torch.equal(model.log_ent_coef, loaded.log_ent_coef)
+
+
+def test_a_half_written_resume_point_is_passed_over(tmp_path):
+    (tmp_path / "step-000000100").mkdir()
+    (tmp_path / "step-000000100" / "state.json").write_text("{}")
+    (tmp_path / "step-000000200").mkdir()  # killed before its state.json: incomplete
+    assert bench.latest_resume_point(tmp_path) == tmp_path / "step-000000100"
+    assert bench.latest_resume_point(tmp_path / "missing") is None

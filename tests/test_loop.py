@@ -46,6 +46,9 @@ def test_every_method_runs_end_to_end(tmp_path, method):
     lines = _lines(tmp_path)
     assert [line["iteration"] for line in lines] == list(range(6))
     assert [line["phase"] for line in lines] == ["warmup"] * 2 + ["feedback"] * 4
+    # the policy's own trajectories, after warm-up, as its log records them
+    assert summary["training_trajectories"] == 4
+    assert summary["training_successes"] == sum(line["episode_success"] > 0 for line in lines[2:])
     assert all("feedback" not in line for line in lines[:2])  # no teacher during warm-up
 
     feedback_iterations, m = 4, 2

@@ -111,10 +111,12 @@ def test_sigkilled_run_resumes_exactly_without_paying_twice(tmp_path):
     res = json.loads((run_dir / "summary.json").read_text())
     # no label lost, no query paid twice
     assert res["labels"] == ref["labels"] == (ITERATIONS - 2) * 2
+    assert res["training_trajectories"] == ref["training_trajectories"] == ITERATIONS - 2  # nothing lost from the log
     assert paid_total == paid_uninterrupted
     assert res["teacher_requests"] == ref["teacher_requests"] == paid_uninterrupted
     # the resumed run is the uninterrupted run
-    for key in ("final_success_rate", "final_mean_return", "final_mean_progress", "env_steps", "reward_kendall_tau", "label_kendall_tau"):
+    for key in ("final_success_rate", "final_mean_return", "final_mean_progress", "env_steps", "reward_kendall_tau",
+                "label_kendall_tau", "training_trajectories", "training_successes", "first_training_success_step"):
         assert res[key] == ref[key], key
     ref_lines, res_lines = _lines(tmp_path / "ref"), _lines(run_dir)
     assert [line["iteration"] for line in res_lines] == list(range(ITERATIONS))

@@ -59,3 +59,22 @@ def test_the_bar_shows_iterations_steps_success_teacher_and_times():
     assert "step 1,000/5,000 | success 40% | teacher 4 calls $0.12" in final
     assert "0:00:10" in final and "0:00:40" in final  # elapsed, then the estimated time remaining
 
+
+
+def test_the_end_of_run_report_says_how_training_went(tmp_path):
+    from rankrl.progress import print_run_summary, training_success_text
+    from rankrl.runlog import EVAL_COLUMNS
+
+    (tmp_path / "eval.csv").write_text(",".join(EVAL_COLUMNS) + "\n" + "10000,19,0.5,0.25,1.0,0.3,20\n")
+    summary = {"task": "door-close-v3", "method": "pl", "training_trajectories": 182, "training_successes": 72,
+               "first_training_success_step": 26500.0, "training_success_streak_from_step": 76000.0,
+               "reward_kendall_tau": 0.822, "labels": 10}
+    out = Console(file=io.StringIO(), record=True, width=200)
+    print_run_summary(tmp_path, summary, console=out)
+    text = out.export_text()
+    assert "training trajectories after warm-up: 72 of 182 succeeded, the first at 26,500 steps, every one from 76,000" in text
+    assert "Kendall tau = 0.822" in text and "50%" in text
+    # no success at all, or none at the end: the parts that do not apply are left out
+    assert training_success_text({**summary, "training_successes": 0, "first_training_success_step": None,
+                                  "training_success_streak_from_step": None}) == "0 of 182 succeeded"
+    assert training_success_text({**summary, "training_success_streak_from_step": None}).endswith("26,500 steps")

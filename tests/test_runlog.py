@@ -6,7 +6,7 @@ import csv
 import json
 
 from rankrl.config import LogConfig
-from rankrl.runlog import RunLog, flatten, read_eval
+from rankrl.runlog import RunLog, flatten, read_eval, read_metrics, training_successes
 
 
 def _row(it):
@@ -43,3 +43,31 @@ def test_a_fresh_run_starts_clean(tmp_path):
 
 def test_flatten_keeps_numeric_leaves():
     assert flatten({"a": {"b": 1, "c": "x", "d": None}, "e": 2.5, "f": True}) == {"a/b": 1.0, "e": 2.5}
+
+
+def _trajectory(it, success, phase="feedback"):
+    return {"iteration": it, "phase": phase, "env_step": (it + 1) * 500, "episode_success": success}
+
+
+def test_training_successes_count_after_warm_up_and_find_the_final_streak():
+    lines = [_trajectory(0, 1.0, "warmup"), _trajectory(1, 0.0), _trajectory(2, 1.0), _trajectory(3, 0.0),
+             _trajectory(4, 1.0), _trajectory(5, 1.0)]
+    # the warm-up's lucky success is not the policy's; the streak is the last unbroken run
+    assert training_successes(lines) == {"training_trajectories": 5, "training_successes": 3,
+                                         "first_training_success_step": 1500,
+                                         "training_success_streak_from_step": 2500}
+    lines.append(_trajectory(6, 0.0))
+    assert training_successes(lines)["training_success_streak_from_step"] is None
+    assert training_successes([_trajectory(0, 0.0, "warmup")]) == {
+        "training_trajectories": 0, "training_successes": 0,
+        "first_training_success_step": None, "training_success_streak_from_step": None}
+
+
+def test_read_metrics_reads_what_the_log_kept(tmp_path):
+    assert read_metrics(tmp_path) == []
+    log = RunLog(tmp_path, LogConfig(tensorboard=False), {"a": 1})
+    for it in range(4):
+        log.log_iteration(_trajectory(it, float(it % 2)))
+    log.close()
+    RunLog(tmp_path, LogConfig(tensorboard=False), {"a": 1}, resume_iteration=2).close()
+    assert read_metrics(tmp_path) == [_trajectory(0, 0.0), _trajectory(1, 1.0)]

@@ -46,7 +46,7 @@ from rankrl.provenance import extend_history, provenance
 from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau, mode_for_method
 from rankrl.rl.entropy import StateEntropyReward, intrinsic_batch
 from rankrl.rl.sac import SAC
-from rankrl.runlog import RunLog
+from rankrl.runlog import RunLog, read_metrics, training_successes
 from rankrl.task_names import short_name
 from rankrl.teachers import make_teacher
 from rankrl.teachers.base import summarize
@@ -561,6 +561,8 @@ class Trainer:
             "label_top1_accuracy": counters.get("label_top1_accuracy"),
             "reward_kendall_tau": self.reward_metrics.get("reward_kendall_tau"),
             "budget_exhausted": bool(self.teacher.budget_exhausted) if self.teacher is not None else False,
+            # from the log rather than the trainer's state: a resumed run's log holds every iteration
+            **training_successes(read_metrics(self.log.run_dir)),
             "teacher": counters,
             "wall_seconds": {p: round(self.timer.total.get(p, 0.0), 3) for p in PHASES},
             "provenance": self.provenance,

@@ -107,6 +107,19 @@ def sparkline(values: list[float], lo: float = 0.0, hi: float = 1.0) -> str:
     return "".join(_BLOCKS[min(top, max(0, round((v - lo) / span * top)))] for v in values)
 
 
+def training_success_text(summary: dict[str, Any]) -> str:
+    """E.g. "72 of 182 succeeded, the first at 26,500 steps, every one from 76,000"."""
+    n, succeeded = summary["training_trajectories"], summary.get("training_successes", 0)
+    text = f"{succeeded} of {n} succeeded"
+    first = summary.get("first_training_success_step")
+    if first is not None:
+        text += f", the first at {int(first):,} steps"
+    streak = summary.get("training_success_streak_from_step")
+    if streak is not None:
+        text += f", every one from {int(streak):,}"
+    return text
+
+
 def print_run_summary(run_dir: Any, summary: dict[str, Any], console: Optional[Console] = None) -> None:
     """The end-of-run report: the success curve, the learned reward's Kendall tau, teacher use and timings."""
     from rich.table import Table
@@ -129,6 +142,9 @@ def print_run_summary(run_dir: Any, summary: dict[str, Any], console: Optional[C
     console.print(table)
     if rows:
         console.print(f"success curve  {sparkline([r['success_rate'] for r in rows])}  (0-100%, one bar per evaluation)")
+    trajectories = summary.get("training_trajectories")
+    if trajectories:
+        console.print(f"training trajectories after warm-up: {training_success_text(summary)}")
     tau = summary.get("reward_kendall_tau")
     if tau is not None and tau == tau:  # NaN: every held-out frame has the same progress
         console.print(f"learned reward vs ground-truth progress: Kendall tau = {tau:.3f} (held-out buffer frames)")

@@ -144,6 +144,38 @@ class RunLog:
             self._wandb = None
 
 
+def read_metrics(run_dir: Path) -> list[dict[str, Any]]:
+    """The run's ``metrics.jsonl``, one dict per iteration ([] when there is none yet)."""
+    path = Path(run_dir) / "metrics.jsonl"
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def training_successes(lines: list[dict[str, Any]]) -> dict[str, Optional[float]]:
+    """How the policy's own trajectories went after warm-up, from ``metrics.jsonl`` lines.
+
+    A trajectory is one iteration's collection (an episode on Meta-World; on
+    CartPole it succeeds when any episode in it does).  Steps are the env step at
+    the trajectory's end.  ``training_success_streak_from_step`` is where the
+    unbroken run of successes that ends the training began (None when the last
+    trajectory failed): "every trajectory succeeded from then on".
+    """
+    trained = [line for line in lines if line.get("phase") != "warmup" and "episode_success" in line]
+    succeeded = [line for line in trained if line["episode_success"] > 0]
+    streak_from = None
+    for line in reversed(trained):
+        if line["episode_success"] <= 0:
+            break
+        streak_from = line["env_step"]
+    return {
+        "training_trajectories": len(trained),
+        "training_successes": len(succeeded),
+        "first_training_success_step": succeeded[0]["env_step"] if succeeded else None,
+        "training_success_streak_from_step": streak_from,
+    }
+
+
 def read_eval(run_dir: Path) -> list[dict[str, float]]:
     with (Path(run_dir) / "eval.csv").open(newline="") as f:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]

@@ -31,6 +31,7 @@ def write_run(
     finished: bool = True,
     provenance: Optional[list[dict]] = None,
     init_states: Optional[str] = None,
+    training: Optional[dict] = None,
 ) -> Path:
     """One run directory: config.json, eval.csv and (when finished) summary.json."""
     run_dir = root / f"{task}-{method}-k{k}-m{m}-{sampling}-s{seed}"
@@ -57,5 +58,6 @@ def write_run(
         }
         if provenance is not None:
             summary["provenance"] = provenance
+        summary.update(training or {})
         (run_dir / "summary.json").write_text(json.dumps(summary))
     return run_dir

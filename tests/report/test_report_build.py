@@ -259,6 +259,25 @@ def test_each_run_names_the_commits_it_was_trained_at(tmp_path):
     assert "1 older run does not record it" in header
 
 
+def test_runs_csv_says_when_each_run_first_succeeded_in_training(tmp_path):
+    root = tmp_path / "runs"
+    training = {"training_trajectories": 182, "training_successes": 72, "first_training_success_step": 26500,
+                "training_success_streak_from_step": 76000}
+    write_run(root, "door-close", "pl", 0, 1.0, training=training)
+    write_run(root, "door-close", "pl", 1, 0.0, training={**training, "training_successes": 0,
+                                                          "first_training_success_step": None,
+                                                          "training_success_streak_from_step": None})
+    write_run(root, "door-close", "pl", 2, 1.0)  # written before summaries counted training successes
+    out = tmp_path / "report"
+    build_report(load_run_dirs(root), out, bootstrap_reps=100)
+
+    runs = pd.read_csv(out / "runs.csv").set_index("seed")
+    assert runs.loc[0, ["training_trajectories", "training_successes", "first_training_success_step",
+                        "training_success_streak_from_step"]].tolist() == [182, 72, 26500, 76000]
+    assert runs.loc[1, "training_successes"] == 0 and pd.isna(runs.loc[1, "first_training_success_step"])
+    assert pd.isna(runs.loc[2, "training_trajectories"])
+
+
 def test_paired_tests_say_why_there_are_none(tmp_path):
     def section(root: Path) -> str:
         out = tmp_path / f"report-{root.name}"

@@ -38,6 +38,10 @@ METRIC_COLUMNS = [
     "label_top1_accuracy",
     "reward_kendall_tau",
     "env_steps",
+    "training_trajectories",
+    "training_successes",
+    "first_training_success_step",
+    "training_success_streak_from_step",
 ]
 """Per-run numbers read from summary.json when present (a CSV may carry them as extra columns)."""
 SUCCESS_KEYS = ("final_success_rate", "final_success_rate_final")

@@ -251,7 +251,8 @@ def cached_sb3_curve(cfg: Any, cache: Path | None) -> tuple[list[dict[str, float
         with found.open(newline="") as f:
             rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
         return [row for row in rows if row["env_step"] <= cfg.loop.total_steps], found
-    rows = sb3_curve(cfg, sb3_resume_folder(cache, cfg) if cache is not None else None)
+    resume = sb3_resume_folder(cache, cfg) if cache is not None else None
+    rows = sb3_curve(cfg, resume)
     if cache is not None:
         path = sb3_curve_path(cache, cfg)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -261,7 +262,7 @@ def cached_sb3_curve(cfg: Any, cache: Path | None) -> tuple[list[dict[str, float
             writer.writeheader()
             writer.writerows(rows)
         partial.replace(path)
-        shutil.rmtree(sb3_resume_folder(cache, cfg), ignore_errors=True)
+        shutil.rmtree(resume, ignore_errors=True)
     return rows, None
 
 

@@ -12,7 +12,9 @@ sweeps=("$@")
 for sweep in "${sweeps[@]}"; do
   [ -d "runs/$sweep" ] || continue
   python3 scripts/publish_results.py "runs/$sweep" "results/$sweep" > /dev/null
-  [ "$sweep" = diagnose ] && continue   # one run per factor: its table is in docs/learning.md
+  case $sweep in   # short diagnostic runs: their tables are in docs/learning.md, a report would compare them with the paper's 100k
+    diagnose|fixed-nowarmup*) continue ;;
+  esac
   [ -n "$(find "results/$sweep" -name summary.json -print -quit)" ] || continue
   python3 -m rankrl report "results/$sweep" --out "results/$sweep/report" > /dev/null
   python3 -m rankrl report "results/$sweep" --metric final_success_rate_final --out "results/$sweep/report-end" > /dev/null

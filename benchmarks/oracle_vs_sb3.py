@@ -15,7 +15,8 @@ curves and ends with the ratio of the steps SB3 needs to the steps rankrl needs
 to first reach 50 % success (or, when one never does, the best success both
 reach), averaged over seeds: a ratio above 1 means rankrl needs fewer steps.
 Where only one learner succeeds at all, it prints a bound instead, from the run's
-length and the other's first success.
+length and the other's first success.  Over several seeds a last line counts the seeds on
+which each learner was first.
 
 Run:
     python benchmarks/oracle_vs_sb3.py --quick          # Door Close, paper sizes, 15k steps, one seed (~30 min on one core)
@@ -414,6 +415,12 @@ def main() -> None:
               "(the lowest bound over those seeds)")
     if not (ratios or ahead or behind):
         print("\nratio: undefined (neither succeeded)")
+    if len(results) > 1:  # the lines above each cover some seeds; this one counts them all
+        first = {"rankrl": sum(r > 1 for r in ratios) + len(ahead), "SB3": sum(r < 1 for r in ratios) + len(behind)}
+        level = sum(r == 1 for r in ratios)
+        neither = len(results) - len(ratios) - len(ahead) - len(behind)
+        print(f"\nover {len(results)} seeds: rankrl first on {first['rankrl']}, SB3 first on {first['SB3']}, "
+              f"level on {level}, neither succeeded on {neither}")
 
 
 if __name__ == "__main__":

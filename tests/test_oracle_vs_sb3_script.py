@@ -155,6 +155,7 @@ def test_sb3_only_trains_for_an_unfinished_run_and_the_comparison_reuses_it(tmp_
     assert "seed 0: rankrl 1,235 s, SB3 read from the cache; steps to 50% success: rankrl 300, SB3 300" in out
     # rankrl first reaches 50 % at step 300; the fake SB3 (1/6, 2/6, ...) at step 300 too.
     assert "ratio (SB3 steps / rankrl steps to the same success, mean over 1 of 1 seeds): 1.00x" in out
+    assert "over 1 seeds" not in out  # one seed: its own line says it all
 
 
 def test_a_run_that_never_succeeds_is_bounded_by_sb3s_first_success(tmp_path, fake_sb3, monkeypatch, capsys):
@@ -184,6 +185,7 @@ def test_seeds_where_only_one_learner_succeeds_each_give_their_own_bound(tmp_pat
     # 600 steps: SB3 needs more than 600 / 300 = 2x rankrl's steps on seed 0, rankrl more than 6x SB3's on seed 1
     assert "ratio: above 2.00x on 1 seed(s)" in out and "ratio: below 0.17x on 1 seed(s)" in out
     assert "mean over" not in out and "undefined" not in out
+    assert "over 2 seeds: rankrl first on 1, SB3 first on 1, level on 0, neither succeeded on 0" in out
 
 
 def test_bad_arguments_are_refused_with_the_reason(tmp_path, fake_sb3, monkeypatch):

@@ -8,13 +8,13 @@ not compared.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import Any, Iterator
 
 import pytest
 
+from rankrl.config import TrainConfig
 from rankrl.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,15 +32,18 @@ def recorded_differences(made: Any, published: Any, path: str = "") -> Iterator[
                 yield field, None, value
             else:
                 yield from recorded_differences(made[key], value, field)
-    elif path not in NOT_COMPARED:
-        same = list(made) == published if isinstance(made, tuple) and isinstance(published, list) else made == published
-        if not same:
-            yield path, made, published
+    elif path not in NOT_COMPARED and made != published:
+        yield path, made, published
+
+
+def as_saved(config: TrainConfig) -> dict[str, Any]:
+    """The config as ``TrainConfig.save`` writes it (tuples become lists)."""
+    return json.loads(json.dumps(config.to_dict()))
 
 
 @pytest.mark.parametrize("name", SWEEPS_WITH_RESULTS)
 def test_published_configs_are_what_their_sweep_file_makes(name):
-    made = {run.run_id: dataclasses.asdict(run.config) for run in load_sweep(ROOT / "sweeps" / f"{name}.yaml").runs}
+    made = {run.run_id: as_saved(run.config) for run in load_sweep(ROOT / "sweeps" / f"{name}.yaml").runs}
     published = sorted((ROOT / "results" / name).rglob("config.json"))
     assert published, f"results/{name} holds no runs"
     for config in published:
@@ -53,12 +56,18 @@ def test_published_configs_are_what_their_sweep_file_makes(name):
 
 
 def test_a_changed_or_unknown_field_is_a_difference():
-    made = {"sac": {"hidden": (256, 256), "tau": 0.005}, "log": {"out": "/a"}}
+    made = {"sac": {"hidden": [256, 256], "tau": 0.005}, "log": {"out": "/a"}}
     assert list(recorded_differences(made, {"sac": {"hidden": [256, 256]}, "log": {"out": "/b"}})) == []
     assert list(recorded_differences(made, {"sac": {"hidden": [256, 256, 256]}})) == [
-        ("sac.hidden", (256, 256), [256, 256, 256])
+        ("sac.hidden", [256, 256], [256, 256, 256])
     ]
     assert list(recorded_differences(made, {"sac": {"tau": 0.01, "gone": 1}})) == [
         ("sac.tau", 0.005, 0.01),
         ("sac.gone", None, 1),
     ]
+
+
+def test_the_saved_form_is_what_config_json_holds(tmp_path):
+    config = load_sweep(ROOT / "sweeps" / "fixed-nowarmup.yaml").runs[0].config
+    config.save(tmp_path / "config.json")
+    assert as_saved(config) == json.loads((tmp_path / "config.json").read_text())

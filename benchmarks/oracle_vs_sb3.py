@@ -416,11 +416,10 @@ def main() -> None:
     if not (ratios or ahead or behind):
         print("\nratio: undefined (neither succeeded)")
     if len(results) > 1:  # the lines above each cover some seeds; this one counts them all
-        first = {"rankrl": sum(r > 1 for r in ratios) + len(ahead), "SB3": sum(r < 1 for r in ratios) + len(behind)}
-        level = sum(r == 1 for r in ratios)
         neither = len(results) - len(ratios) - len(ahead) - len(behind)
-        print(f"\nover {len(results)} seeds: rankrl first on {first['rankrl']}, SB3 first on {first['SB3']}, "
-              f"level on {level}, neither succeeded on {neither}")
+        print(f"\nover {len(results)} seeds: rankrl first on {sum(r > 1 for r in ratios) + len(ahead)}, "
+              f"SB3 first on {sum(r < 1 for r in ratios) + len(behind)}, level on {sum(r == 1 for r in ratios)}, "
+              f"neither succeeded on {neither}")
 
 
 if __name__ == "__main__":

@@ -58,11 +58,13 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import torch
+from scipy.stats import binomtest
 
 from rankrl.config import TrainConfig, apply_overrides, get_preset
 from rankrl.envs import make_env
 from rankrl.evaluation import evaluate
 from rankrl.loop import EVAL_SEED_OFFSET, train
+from rankrl.report.stats import mean_sem, paired_ttest
 from rankrl.runlog import read_eval
 
 
@@ -415,12 +417,47 @@ def main() -> None:
               "(the lowest bound over those seeds)")
     if not (ratios or ahead or behind):
         print("\nratio: undefined (neither succeeded)")
-    if len(results) > 1:  # the lines above each cover some seeds; this one counts them all
-        neither = len(results) - len(ratios) - len(ahead) - len(behind)
-        print(f"\nover {len(results)} seeds: rankrl first on {sum(r > 1 for r in ratios) + len(ahead)}, "
-              f"SB3 first on {sum(r < 1 for r in ratios) + len(behind)}, level on {sum(r == 1 for r in ratios)}, "
-              f"neither succeeded on {neither}")
+    if len(results) > 1:  # the lines above each cover some seeds; these cover them all
+        for line in seed_summary([(ours, theirs) for _, ours, theirs, _, _ in results]):
+            print(line)
 
+
+def first_learner(ours: list[dict[str, float]], theirs: list[dict[str, float]]) -> str:
+    """Who reached success first on one seed: ``rankrl``, ``SB3``, ``level`` or ``neither``."""
+    level, s_ours, s_theirs = compare(ours, theirs)
+    if level == 0:  # no level both reached: at most one of them ever succeeded
+        return "rankrl" if first_success(ours) is not None else "SB3" if first_success(theirs) is not None else "neither"
+    return "rankrl" if s_ours < s_theirs else "SB3" if s_theirs < s_ours else "level"
+
+
+def seed_summary(curves: list[tuple[list[dict[str, float]], list[dict[str, float]]]]) -> list[str]:
+    """The comparison over several seeds (rankrl's curve and SB3's for each), as printed lines:
+    how many seeds each learner succeeded first on, with a two-sided sign test over the seeds one
+    of them led, then the mean evaluation return at each step and over the whole run, with a
+    paired t-test (the seed is the unit).  From one fixed start every evaluation succeeds all or
+    not at all, so a first success is a noisy measure; the return is the steadier one."""
+    firsts = [first_learner(ours, theirs) for ours, theirs in curves]
+    count = {who: firsts.count(who) for who in ("rankrl", "SB3", "level", "neither")}
+    lines = [f"\nover {len(curves)} seeds: rankrl first on {count['rankrl']}, SB3 first on {count['SB3']}, "
+             f"level on {count['level']}, neither succeeded on {count['neither']}"]
+    led = count["rankrl"] + count["SB3"]
+    if led:
+        p = binomtest(count["rankrl"], led).pvalue
+        lines.append(f"sign test over the {led} seed(s) one learner led: p = {p:.3f}")
+    pairs = [list(zip(ours, theirs)) for ours, theirs in curves]
+    steps = min(len(rows) for rows in pairs)  # the evaluations every seed has
+    lines.append(f"\nmean evaluation return over {len(curves)} seeds\n{'step':>7}  {'rankrl':>8}  {'SB3':>8}")
+    for i in range(steps):
+        lines.append(f"{int(pairs[0][i][0]['env_step']):>7}  {np.mean([rows[i][0]['mean_return'] for rows in pairs]):>8.0f}"
+                     f"  {np.mean([rows[i][1]['mean_return'] for rows in pairs]):>8.0f}")
+    ours_mean = [np.mean([a["mean_return"] for a, _ in rows[:steps]]) for rows in pairs]
+    theirs_mean = [np.mean([b["mean_return"] for _, b in rows[:steps]]) for rows in pairs]
+    test = paired_ttest(ours_mean, theirs_mean)
+    (m_ours, e_ours), (m_theirs, e_theirs) = mean_sem(ours_mean), mean_sem(theirs_mean)
+    tested = f"paired t-test p = {test.p:.3f}" if np.isfinite(test.p) else "no paired t-test (the same difference on every seed)"
+    lines.append(f"over all {steps} evaluations, mean ± SEM over seeds: rankrl {m_ours:,.0f} ± {e_ours:,.0f}, "
+                 f"SB3 {m_theirs:,.0f} ± {e_theirs:,.0f}; {tested}")
+    return lines
 
 if __name__ == "__main__":
     main()

@@ -18,7 +18,7 @@ overrides:
   loop.warmup_iterations: 0
   eval.every_iterations: 4
 grid:
-  - {tasks: [button-press], methods: [oracle], seeds: [0, 1, 2, 3]}
+  - {tasks: [button-press], methods: [oracle], seeds: [0, 1, 2, 3, 4, 5, 6, 7]}
   - {tasks: [drawer-open], methods: [oracle], seeds: [0, 1]}
 resources:
   num_cpus: 1

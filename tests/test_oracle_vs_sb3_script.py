@@ -186,6 +186,44 @@ def test_seeds_where_only_one_learner_succeeds_each_give_their_own_bound(tmp_pat
     assert "ratio: above 2.00x on 1 seed(s)" in out and "ratio: below 0.17x on 1 seed(s)" in out
     assert "mean over" not in out and "undefined" not in out
     assert "over 2 seeds: rankrl first on 1, SB3 first on 1, level on 0, neither succeeded on 0" in out
+    assert "sign test over the 2 seed(s) one learner led: p = 1.000" in out
+    assert "no paired t-test (the same difference on every seed)" in out  # every return here is 0
+
+
+def with_returns(rows: list[dict[str, float]], *returns: float) -> list[dict[str, float]]:
+    return [{**row, "mean_return": r} for row, r in zip(rows, returns)]
+
+
+def test_who_was_first_on_a_seed():
+    assert bench.first_learner(curve(0.0, 1.0), curve(0.0, 0.0, 1.0)) == "rankrl"
+    assert bench.first_learner(curve(0.0, 0.0), curve(0.0, 0.5)) == "SB3"
+    assert bench.first_learner(curve(0.0, 0.2), curve(0.0, 0.0)) == "rankrl"  # SB3 never succeeded
+    assert bench.first_learner(curve(1.0, 1.0), curve(0.6, 0.0)) == "level"
+    assert bench.first_learner(curve(0.0, 0.0), curve(0.0, 0.0)) == "neither"
+
+
+def test_the_summary_over_seeds_counts_firsts_and_pairs_the_returns_by_seed():
+    curves = [
+        (with_returns(curve(1.0, 1.0), 100, 200), with_returns(curve(0.0, 1.0), 0, 0)),
+        (with_returns(curve(0.0, 1.0), 300, 400), with_returns(curve(0.0, 0.0), 100, 100)),
+        (with_returns(curve(0.0, 0.0), 0, 0), with_returns(curve(0.0, 0.0), 0, 0)),
+    ]
+    text = "\n".join(bench.seed_summary(curves))
+    assert "over 3 seeds: rankrl first on 2, SB3 first on 0, level on 0, neither succeeded on 1" in text
+    assert "sign test over the 2 seed(s) one learner led: p = 0.500" in text  # 2 of 2 heads: P = 2 * 1/4
+    # per step, the mean over seeds: rankrl (100 + 300 + 0) / 3 at 10k, (200 + 400 + 0) / 3 at 20k
+    assert "  10000       133        33" in text and "  20000       200        33" in text
+    # per seed, rankrl 150, 350, 0 against 0, 100, 0; differences 150, 250, 0 (mean 133, sd 126)
+    # give t = 1.84 on 2 df, two-sided p = 0.208
+    assert "rankrl 167 ± 101, SB3 33 ± 33; paired t-test p = 0.208" in text
+
+
+def test_the_return_summary_uses_only_the_evaluations_every_seed_has():
+    curves = [(with_returns(curve(0.0, 0.0, 0.0), 1, 2, 900), with_returns(curve(0.0, 0.0, 0.0), 1, 1, 0)),
+              (with_returns(curve(0.0, 0.0), 3, 5), with_returns(curve(0.0, 0.0), 2, 2))]
+    text = "\n".join(bench.seed_summary(curves))
+    assert "over all 2 evaluations" in text and "30000" not in text
+    assert "sign test" not in text  # nobody led on any seed
 
 
 def test_bad_arguments_are_refused_with_the_reason(tmp_path, fake_sb3, monkeypatch):

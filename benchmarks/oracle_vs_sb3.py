@@ -58,7 +58,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import torch
-from scipy.stats import binomtest
+from scipy.stats import binomtest, fisher_exact
 
 from rankrl.config import TrainConfig, apply_overrides, get_preset
 from rankrl.envs import make_env
@@ -431,11 +431,13 @@ def first_learner(ours: list[dict[str, float]], theirs: list[dict[str, float]]) 
 
 
 def seed_summary(curves: list[tuple[list[dict[str, float]], list[dict[str, float]]]]) -> list[str]:
-    """The comparison over several seeds (rankrl's curve and SB3's for each), as printed lines:
-    how many seeds each learner succeeded first on, with a two-sided sign test over the seeds one
-    of them led, then the mean evaluation return at each step and over the whole run, with a
-    paired t-test (the seed is the unit).  From one fixed start every evaluation succeeds all or
-    not at all, so a first success is a noisy measure; the return is the steadier one."""
+    """The comparison over several seeds (rankrl's curve and SB3's for each), as printed lines.
+
+    How many seeds each learner succeeded first on, with a two-sided sign test over the seeds
+    one of them led; how many seeds each succeeded on at all, with Fisher's exact test; the
+    mean evaluation return at each step and over the whole run, with a paired t-test (the
+    seed is the unit).  From one fixed start every evaluation succeeds all or not at all, so
+    the step of a first success is noisy; the counts and the returns are steadier."""
     firsts = [first_learner(ours, theirs) for ours, theirs in curves]
     count = {who: firsts.count(who) for who in ("rankrl", "SB3", "level", "neither")}
     lines = [f"\nover {len(curves)} seeds: rankrl first on {count['rankrl']}, SB3 first on {count['SB3']}, "
@@ -444,6 +446,12 @@ def seed_summary(curves: list[tuple[list[dict[str, float]], list[dict[str, float
     if led:
         p = binomtest(count["rankrl"], led).pvalue
         lines.append(f"sign test over the {led} seed(s) one learner led: p = {p:.3f}")
+    ours_hit = sum(first_success(ours) is not None for ours, _ in curves)
+    theirs_hit = sum(first_success(theirs) is not None for _, theirs in curves)
+    n = len(curves)
+    p = fisher_exact([[ours_hit, n - ours_hit], [theirs_hit, n - theirs_hit]]).pvalue
+    lines.append(f"succeeded at some evaluation: rankrl on {ours_hit} of {n} seeds, SB3 on {theirs_hit} of {n} "
+                 f"(Fisher's exact test p = {p:.3f})")
     pairs = [list(zip(ours, theirs)) for ours, theirs in curves]
     steps = min(len(rows) for rows in pairs)  # the evaluations every seed has
     lines.append(f"\nmean evaluation return over {len(curves)} seeds\n{'step':>7}  {'rankrl':>8}  {'SB3':>8}")

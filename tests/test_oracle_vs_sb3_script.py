@@ -211,11 +211,21 @@ def test_the_summary_over_seeds_counts_firsts_and_pairs_the_returns_by_seed():
     text = "\n".join(bench.seed_summary(curves))
     assert "over 3 seeds: rankrl first on 2, SB3 first on 0, level on 0, neither succeeded on 1" in text
     assert "sign test over the 2 seed(s) one learner led: p = 0.500" in text  # 2 of 2 heads: P = 2 * 1/4
+    # rankrl succeeded on seeds 0 and 1, SB3 on seed 0 only: the table [[2, 1], [1, 2]] has p = 1
+    assert "succeeded at some evaluation: rankrl on 2 of 3 seeds, SB3 on 1 of 3 (Fisher's exact test p = 1.000)" in text
     # per step, the mean over seeds: rankrl (100 + 300 + 0) / 3 at 10k, (200 + 400 + 0) / 3 at 20k
     assert "  10000       133        33" in text and "  20000       200        33" in text
     # per seed, rankrl 150, 350, 0 against 0, 100, 0; differences 150, 250, 0 (mean 133, sd 126)
     # give t = 1.84 on 2 df, two-sided p = 0.208
     assert "rankrl 167 ± 101, SB3 33 ± 33; paired t-test p = 0.208" in text
+
+
+def test_the_count_of_seeds_that_ever_succeeded_is_tested_with_fishers_exact_test():
+    never, always = with_returns(curve(0.0, 0.0), 1, 2), with_returns(curve(0.0, 1.0), 1, 3)
+    text = "\n".join(bench.seed_summary([(never, always)] * 4))
+    # [[0, 4], [4, 0]]: of the C(8, 4) = 70 ways to split eight seeds, two are as extreme
+    assert "rankrl on 0 of 4 seeds, SB3 on 4 of 4 (Fisher's exact test p = 0.029)" in text
+    assert "over 4 seeds: rankrl first on 0, SB3 first on 4" in text
 
 
 def test_the_return_summary_uses_only_the_evaluations_every_seed_has():
@@ -224,6 +234,7 @@ def test_the_return_summary_uses_only_the_evaluations_every_seed_has():
     text = "\n".join(bench.seed_summary(curves))
     assert "over all 2 evaluations" in text and "30000" not in text
     assert "sign test" not in text  # nobody led on any seed
+    assert "rankrl on 0 of 2 seeds, SB3 on 0 of 2" in text
 
 
 def test_bad_arguments_are_refused_with_the_reason(tmp_path, fake_sb3, monkeypatch):

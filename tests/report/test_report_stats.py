@@ -56,6 +56,8 @@ def test_paired_ttest_matches_formula():
 
 
 def test_paired_ttest_without_variation_is_undefined_and_short_samples_fail():
+    shifted = paired_ttest([0.6, 0.8, 1.0], [0.5, 0.7, 0.9])  # every seed differs by the same 0.1
+    assert math.isnan(shifted.t) and math.isnan(shifted.p) and shifted.mean_diff == pytest.approx(0.1)
     same = paired_ttest([0.5, 0.7, 0.9], [0.5, 0.7, 0.9])
     assert math.isnan(same.t) and math.isnan(same.p)
     with pytest.raises(ValueError, match="at least 2"):

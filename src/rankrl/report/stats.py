@@ -59,7 +59,8 @@ def paired_ttest(a: Sequence[float], b: Sequence[float]) -> PairedTest:
     x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if x.shape != y.shape or x.ndim != 1 or x.size < 2:
         raise ValueError(f"paired t-test needs two equal-length samples of at least 2, got {x.shape} and {y.shape}")
-    if np.allclose(x, y):
+    diff = x - y
+    if np.allclose(diff, diff[0]):
         t, p = float("nan"), float("nan")  # no variation in the differences: the test is undefined
     else:
         result = ttest_rel(x, y, alternative="two-sided")

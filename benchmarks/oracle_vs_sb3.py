@@ -438,9 +438,10 @@ def seed_summary(curves: list[tuple[list[dict[str, float]], list[dict[str, float
     mean evaluation return at each step and over the whole run, with a paired t-test (the
     seed is the unit).  From one fixed start every evaluation succeeds all or not at all, so
     the step of a first success is noisy; the counts and the returns are steadier."""
+    n = len(curves)
     firsts = [first_learner(ours, theirs) for ours, theirs in curves]
     count = {who: firsts.count(who) for who in ("rankrl", "SB3", "level", "neither")}
-    lines = [f"\nover {len(curves)} seeds: rankrl first on {count['rankrl']}, SB3 first on {count['SB3']}, "
+    lines = [f"\nover {n} seeds: rankrl first on {count['rankrl']}, SB3 first on {count['SB3']}, "
              f"level on {count['level']}, neither succeeded on {count['neither']}"]
     led = count["rankrl"] + count["SB3"]
     if led:
@@ -448,13 +449,12 @@ def seed_summary(curves: list[tuple[list[dict[str, float]], list[dict[str, float
         lines.append(f"sign test over the {led} seed(s) one learner led: p = {p:.3f}")
     ours_hit = sum(first_success(ours) is not None for ours, _ in curves)
     theirs_hit = sum(first_success(theirs) is not None for _, theirs in curves)
-    n = len(curves)
     p = fisher_exact([[ours_hit, n - ours_hit], [theirs_hit, n - theirs_hit]]).pvalue
     lines.append(f"succeeded at some evaluation: rankrl on {ours_hit} of {n} seeds, SB3 on {theirs_hit} of {n} "
                  f"(Fisher's exact test p = {p:.3f})")
     pairs = [list(zip(ours, theirs)) for ours, theirs in curves]
     steps = min(len(rows) for rows in pairs)  # the evaluations every seed has
-    lines.append(f"\nmean evaluation return over {len(curves)} seeds\n{'step':>7}  {'rankrl':>8}  {'SB3':>8}")
+    lines.append(f"\nmean evaluation return over {n} seeds\n{'step':>7}  {'rankrl':>8}  {'SB3':>8}")
     for i in range(steps):
         lines.append(f"{int(pairs[0][i][0]['env_step']):>7}  {np.mean([rows[i][0]['mean_return'] for rows in pairs]):>8.0f}"
                      f"  {np.mean([rows[i][1]['mean_return'] for rows in pairs]):>8.0f}")
@@ -466,6 +466,7 @@ def seed_summary(curves: list[tuple[list[dict[str, float]], list[dict[str, float
     lines.append(f"over all {steps} evaluations, mean ± SEM over seeds: rankrl {m_ours:,.0f} ± {e_ours:,.0f}, "
                  f"SB3 {m_theirs:,.0f} ± {e_theirs:,.0f}; {tested}")
     return lines
+
 
 if __name__ == "__main__":
     main()

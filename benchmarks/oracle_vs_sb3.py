@@ -15,8 +15,8 @@ curves and ends with the ratio of the steps SB3 needs to the steps rankrl needs
 to first reach 50 % success (or, when one never does, the best success both
 reach), averaged over seeds: a ratio above 1 means rankrl needs fewer steps.
 Where only one learner succeeds at all, it prints a bound instead, from the run's
-length and the other's first success.  Over several seeds a last line counts the seeds on
-which each learner was first.
+length and the other's first success.  Over several seeds it ends with counts of the seeds on
+which each learner was first and ever succeeded, and the mean returns, each with its test.
 
 Run:
     python benchmarks/oracle_vs_sb3.py --quick          # Door Close, paper sizes, 15k steps, one seed (~30 min on one core)
@@ -452,14 +452,13 @@ def seed_summary(curves: list[tuple[list[dict[str, float]], list[dict[str, float
     p = fisher_exact([[ours_hit, n - ours_hit], [theirs_hit, n - theirs_hit]]).pvalue
     lines.append(f"succeeded at some evaluation: rankrl on {ours_hit} of {n} seeds, SB3 on {theirs_hit} of {n} "
                  f"(Fisher's exact test p = {p:.3f})")
-    pairs = [list(zip(ours, theirs)) for ours, theirs in curves]
-    steps = min(len(rows) for rows in pairs)  # the evaluations every seed has
+    steps = min(min(len(ours), len(theirs)) for ours, theirs in curves)  # the evaluations every seed has
+    # returns[learner, seed, evaluation]
+    returns = np.array([[[row["mean_return"] for row in curve[:steps]] for curve in pair] for pair in zip(*curves)])
     lines.append(f"\nmean evaluation return over {n} seeds\n{'step':>7}  {'rankrl':>8}  {'SB3':>8}")
-    for i in range(steps):
-        lines.append(f"{int(pairs[0][i][0]['env_step']):>7}  {np.mean([rows[i][0]['mean_return'] for rows in pairs]):>8.0f}"
-                     f"  {np.mean([rows[i][1]['mean_return'] for rows in pairs]):>8.0f}")
-    ours_mean = [np.mean([a["mean_return"] for a, _ in rows[:steps]]) for rows in pairs]
-    theirs_mean = [np.mean([b["mean_return"] for _, b in rows[:steps]]) for rows in pairs]
+    for i, (ours, theirs) in enumerate(returns.mean(axis=1).T):
+        lines.append(f"{int(curves[0][0][i]['env_step']):>7}  {ours:>8.0f}  {theirs:>8.0f}")
+    ours_mean, theirs_mean = returns.mean(axis=2)
     test = paired_ttest(ours_mean, theirs_mean)
     (m_ours, e_ours), (m_theirs, e_theirs) = mean_sem(ours_mean), mean_sem(theirs_mean)
     tested = f"paired t-test p = {test.p:.3f}" if np.isfinite(test.p) else "no paired t-test (the same difference on every seed)"

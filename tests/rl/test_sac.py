@@ -299,6 +299,19 @@ def test_alpha_moves_towards_target_entropy(target_entropy, direction):
     assert (sac.alpha - alpha0) * direction > 0
 
 
+def test_adam_lowers_log_alpha_by_its_learning_rate_per_update():
+    """While the entropy is above target, alpha = alpha0 * exp(-lr * t) whatever the gradient's size.
+
+    This is why the paper's alpha_lr = 1e-4 leaves the policy near-uniform for ~30k updates
+    (docs/sac.md, docs/learning.md section 7).
+    """
+    lr, updates = 1e-2, 20
+    sac = SAC(OBS, ACT, small_config(target_entropy=-50.0, alpha_lr=lr), LOW, HIGH, seed=0)
+    for step in range(updates):
+        sac.update(make_batch(step))
+    assert math.log(sac.alpha) == pytest.approx(math.log(0.1) - lr * updates, abs=1e-3)
+
+
 def test_default_target_entropy_is_minus_action_dim():
     assert SAC(OBS, ACT, small_config(), LOW, HIGH, seed=0).target_entropy == -ACT
 

@@ -19,7 +19,7 @@ overrides:
   eval.every_iterations: 4
 grid:
   - {tasks: [button-press], methods: [oracle], seeds: [0, 1, 2, 3, 4, 5, 6, 7]}
-  - {tasks: [drawer-open], methods: [oracle], seeds: [0, 1, 2, 3]}
+  - {tasks: [drawer-open], methods: [oracle], seeds: [0, 1, 2, 3, 4, 5]}
 resources:
   num_cpus: 1
   num_gpus: 0

@@ -73,7 +73,7 @@ def test_every_method_runs_end_to_end(tmp_path, method):
 
     assert TrainConfig.load(tmp_path / "config.json") == cfg
     assert json.loads((tmp_path / "summary.json").read_text())["env_steps"] == 600
-    assert latest_checkpoint(tmp_path).name == "ckpt-00004"
+    assert latest_checkpoint(tmp_path).name == "ckpt-00006"  # the last iteration too, for an extension
     assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tb").iterdir())
     videos = sorted((tmp_path / "videos").glob("*.gif"))
     assert [v.name for v in videos] == ["iter00003.gif", "iter00006.gif"]

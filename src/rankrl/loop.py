@@ -165,6 +165,7 @@ class Trainer:
 
         start_iteration = None
         self.provenance: list[dict[str, Any]] = []
+        self.extensions: list[dict[str, int]] = []
         self.resume_notes: list[str] = []
         if resume:
             ckpt, skipped = resume_point(self.run_dir)
@@ -442,6 +443,8 @@ class Trainer:
             "reward_metrics": self.reward_metrics,
             "last_eval": None if self.last_eval is None else self.last_eval.row(0, 0),
             "provenance": self.provenance,
+            "total_steps": self.cfg.loop.total_steps,
+            "extensions": self.extensions,
         }
         if self.uses_teacher:
             state["reward_model"] = self.reward_model.state_dict()
@@ -467,6 +470,16 @@ class Trainer:
         self.reward_fitted = state["reward_fitted"]
         self.reward_metrics = state["reward_metrics"]
         self.provenance = state.get("provenance", [])  # absent from checkpoints written before provenance
+        self.extensions = list(state.get("extensions", []))
+        planned = state.get("total_steps", self.cfg.loop.total_steps)  # absent before extensions existed
+        if self.cfg.loop.total_steps > planned:
+            self.extensions.append(
+                {"from_steps": planned, "to_steps": self.cfg.loop.total_steps, "at_iteration": self.iteration}
+            )
+            self.resume_notes.append(
+                f"extending the run from {planned:,} to {self.cfg.loop.total_steps:,} steps, "
+                f"from its checkpoint after iteration {self.iteration}"
+            )
         if state["last_eval"] is not None:
             row = dict(state["last_eval"])
             self.last_eval = EvalResult(
@@ -528,7 +541,8 @@ class Trainer:
         line["wall_seconds"] = round(time.perf_counter() - start, 4)
         self.log.log_iteration(line)
         self.iteration += 1
-        if self.iteration % cfg.log.checkpoint_every == 0 and not last:
+        # The last iteration is checkpointed too, so that a finished run can be extended.
+        if self.iteration % cfg.log.checkpoint_every == 0 or last:
             self.save()
         return line
 
@@ -566,6 +580,7 @@ class Trainer:
             "teacher": counters,
             "wall_seconds": {p: round(self.timer.total.get(p, 0.0), 3) for p in PHASES},
             "provenance": self.provenance,
+            "extensions": self.extensions,
         }
 
     def run(self, progress_bar: Optional[bool] = None) -> dict[str, Any]:
@@ -623,7 +638,9 @@ def train(
     Args:
         cfg: the run's configuration (validated here).
         out: the run directory (default: ``cfg.log.out``, else ``runs/<task>-<method>-...``).
-        resume: continue from the newest complete checkpoint; a finished run is returned as it is.
+        resume: continue from the newest complete checkpoint.  A finished run is returned as it
+            is, unless ``cfg.loop.total_steps`` is larger than the length it finished at: then
+            it is extended, from the checkpoint written after its last iteration.
         progress_bar: show the live progress bar (default: ``cfg.log.progress_bar``).
         overwrite: a fresh run in a directory that holds another run moves that run aside
             (to ``<dir>.old-<time>``) instead of refusing.
@@ -634,21 +651,44 @@ def train(
     Raises:
         ConfigError: ``cfg`` does not validate.
         RunDirError: the directory holds another run, is in use by another process, cannot
-            be written, or (resume) has no complete checkpoint.
+            be written, or (resume) has no complete checkpoint, or finished longer than ``cfg`` asks.
     """
-    from rankrl.rundir import RunLock, prepare_fresh, read_summary
+    from rankrl.rundir import (
+        SUMMARY_FILE, RunDirError, RunLock, prepare_fresh, read_summary, require_checkpoint_to_extend,
+    )
+    from rankrl.runlog import write_json_atomic
 
     run_dir = Path(out) if out is not None else Path(cfg.log.out) if cfg.log.out else default_run_dir(cfg)
     cfg.log.out = str(run_dir)
+    finished = None
     if resume:
         summary = read_summary(run_dir)
         if summary is not None and summary.get("status") == "finished":
-            return summary  # nothing to do, and nothing is touched
+            done = int(summary.get("iterations", 0))
+            if done > cfg.iterations:
+                raise RunDirError(
+                    run_dir,
+                    f"it finished at {summary.get('env_steps', 0):,} steps; a run cannot be shortened "
+                    f"to {cfg.loop.total_steps:,} (its eval.csv holds every step it reached)",
+                )
+            if done == cfg.iterations:
+                return summary  # nothing to do, and nothing is touched
+            require_checkpoint_to_extend(run_dir, cfg.loop.total_steps)
+            finished = summary  # a longer cfg.loop.total_steps: extend the finished run
     lock = RunLock(run_dir).acquire()
     try:
         if not resume and prepare_fresh(run_dir, cfg, overwrite) is not None:
             lock.release()  # the old run, lock file included, was moved aside
             lock = RunLock(run_dir).acquire()
-        return Trainer(cfg, run_dir, resume=resume).run(progress_bar=progress_bar)
+        trainer = Trainer(cfg, run_dir, resume=resume)
+        if finished is not None:
+            if trainer.iteration < int(finished["iterations"]):
+                trainer.resume_notes.append(
+                    f"its newest checkpoint precedes its end: iterations {trainer.iteration + 1}-{finished['iterations']} "
+                    "are run again (resuming repeats them exactly)"
+                )
+            # Until the extension ends, the run is not finished (a report must not read it as done).
+            write_json_atomic(run_dir / SUMMARY_FILE, {**finished, "status": "extending"})
+        return trainer.run(progress_bar=progress_bar)
     finally:
         lock.release()

@@ -1,7 +1,7 @@
 """Run directories: their state (new, resumable, finished), and the rules that keep them safe.
 
-A run is *finished* when ``summary.json`` says ``"status": "finished"``; it is
-*resumable* when it holds a complete checkpoint (:func:`rankrl.checkpoint.latest_checkpoint`);
+A run is *finished* when ``summary.json`` says ``"status": "finished"`` and the run
+reached the length its ``config.json`` asks for; it is *resumable* when it holds a complete checkpoint (:func:`rankrl.checkpoint.latest_checkpoint`);
 otherwise it is *new*.
 
 Nothing already written is lost:
@@ -57,10 +57,32 @@ def read_summary(run_dir: Path) -> dict[str, Any] | None:
 
 
 def run_state(run_dir: Path) -> RunState:
+    """``finished``, ``resumable`` or ``new`` (see the module's docstring).
+
+    A run whose ``config.json`` asks for more iterations than its summary reached (its
+    length was raised to extend it, see :func:`extension_of`) is resumable, not finished.
+    """
     summary = read_summary(run_dir)
-    if summary is not None and summary.get("status") == "finished":
+    if summary is not None and summary.get("status") == "finished" and not _asks_for_more(run_dir, summary):
         return "finished"
     return "resumable" if has_checkpoint(run_dir) else "new"
+
+
+def _asks_for_more(run_dir: Path, summary: dict[str, Any]) -> bool:
+    try:
+        cfg = TrainConfig.load(Path(run_dir) / CONFIG_FILE)
+    except (OSError, ValueError, TypeError):
+        return False
+    return int(summary.get("iterations", cfg.iterations)) < cfg.iterations
+
+
+def extension_of(stored: TrainConfig, wanted: TrainConfig) -> Optional[tuple[int, int]]:
+    """``(old, new)`` total steps when ``wanted`` is ``stored`` with only ``loop.total_steps`` raised, else None."""
+    if wanted.loop.total_steps <= stored.loop.total_steps:
+        return None
+    longer = copy.deepcopy(stored)
+    longer.loop.total_steps = wanted.loop.total_steps
+    return None if config_differences(longer, wanted) else (stored.loop.total_steps, wanted.loop.total_steps)
 
 
 def _comparable(cfg: TrainConfig) -> dict[str, Any]:
@@ -91,10 +113,20 @@ def stored_config_differences(run_dir: Path, cfg: TrainConfig) -> list[str]:
     return config_differences(TrainConfig.load(path), cfg) if path.exists() else []
 
 
-def prepare_run_dir(run_dir: Path, cfg: TrainConfig) -> RunState:
+def prepare_run_dir(run_dir: Path, cfg: TrainConfig, extend: bool = False) -> RunState:
     """Create the run directory and its ``config.json`` (or check the existing one); return its state.
 
-    Raises :class:`ConfigError` when the directory holds a run with a different configuration.
+    Args:
+        run_dir: the run directory.
+        cfg: the configuration the run should have.
+        extend: a stored run whose only difference from ``cfg`` is a smaller
+            ``loop.total_steps`` is lengthened: its ``config.json`` takes the new length,
+            and resuming it continues past its old end (see :func:`rankrl.loop.train`).
+
+    Raises:
+        ConfigError: the directory holds a run with a different configuration (or, without
+            ``extend``, a shorter one).
+        RunDirError: ``extend``, and the run to lengthen kept no checkpoint to continue from.
     """
     run_dir = Path(run_dir)
     path = run_dir / CONFIG_FILE
@@ -102,17 +134,36 @@ def prepare_run_dir(run_dir: Path, cfg: TrainConfig) -> RunState:
         diffs = stored_config_differences(run_dir, cfg)
         if diffs:
             shown = "; ".join(diffs[:5]) + (f"; ... ({len(diffs)} fields)" if len(diffs) > 5 else "")
-            raise ConfigError(
-                f"run directory {run_dir}",
-                shown,
-                "the configuration it was started with: use another --out, or delete that run directory",
-            )
+            longer = extension_of(TrainConfig.load(path), cfg)
+            if longer is None or not extend:
+                hint = ", or pass --extend to continue it to the new length" if longer else ""
+                raise ConfigError(
+                    f"run directory {run_dir}",
+                    shown,
+                    f"the configuration it was started with: use another --out, or delete that run directory{hint}",
+                )
+            require_checkpoint_to_extend(run_dir, longer[1])
+            _save_config(cfg, path)
     else:
         run_dir.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".json.tmp")
-        cfg.save(tmp)
-        tmp.replace(path)
+        _save_config(cfg, path)
     return run_state(run_dir)
+
+
+def require_checkpoint_to_extend(run_dir: Path, to_steps: int) -> None:
+    """Raise :class:`RunDirError` unless ``run_dir`` holds a checkpoint that an extension can continue from."""
+    if not has_checkpoint(run_dir):
+        raise RunDirError(
+            run_dir,
+            f"cannot be extended to {to_steps:,} steps: it kept no checkpoint to continue from "
+            "(published results hold none); run it again at the new length in another directory",
+        )
+
+
+def _save_config(cfg: TrainConfig, path: Path) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    cfg.save(tmp)
+    tmp.replace(path)
 
 
 # --------------------------------------------------------------------------- safety

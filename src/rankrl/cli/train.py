@@ -20,6 +20,8 @@ TRAIN_EPILOG = """\
 Every configuration field can be set with a dotted flag after the shortcuts, for example
   rankrl train --preset quickstart --loop.sampling state-diverse --reward.ensemble-size 5 --teacher.beta 10
   rankrl train --preset quickstart --teacher human --teacher.label-timeout-s 600
+Extend a finished run to more steps (it continues from its last checkpoint):
+  rankrl train --resume runs/drawer-open-pl-k4-m4-s0 --steps 150000
 List them all with: rankrl train --preset paper --help-fields
 """
 
@@ -35,7 +37,7 @@ def register_cli(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--preset", choices=sorted(PRESETS), default=None, help="hyperparameter preset (default: paper)")
     p.add_argument("--config", type=Path, help="start from a saved config.json instead of a preset")
-    p.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a killed run from its last checkpoint")
+    p.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a killed run from its last checkpoint; with a larger --steps, extend a run")
     p.add_argument("--task", help="Meta-World task (short or -v3 name) or cartpole")
     p.add_argument("--method", choices=METHODS)
     p.add_argument("--k", type=int, help="frames per ranking query (PL, BT-Kwise)")
@@ -121,7 +123,7 @@ def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
         tyro.cli(TrainConfig, default=get_preset(args.preset or "paper"), args=["--help"], prog="rankrl train")
         return 0
     if args.resume is not None:
-        from rankrl.rundir import RunDirError, config_differences, describe_run, load_run_config, run_state
+        from rankrl.rundir import RunDirError, config_differences, describe_run, extension_of, load_run_config, run_state
 
         run_dir = args.resume
         clash = [f"--{k}" for k in RESUME_FORBIDDEN if getattr(args, k) is not None]
@@ -132,16 +134,21 @@ def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
         if clash:
             raise RunDirError(run_dir, f"--resume takes the run's own config.json; drop {', '.join(clash)}")
         cfg = load_run_config(run_dir)
-        if run_state(run_dir) == "finished":
-            print(f"{run_dir}: already finished ({describe_run(run_dir)}); nothing to do.")
-            return 0
         args.config, args.out = run_dir / "config.json", None
         wanted = build_train_config(args, extra)
+        longer = extension_of(cfg, wanted)
+        if longer is not None:
+            cfg.loop.total_steps = longer[1]  # --steps beyond the run's length extends it
         diffs = config_differences(cfg, wanted)
         if diffs:
             raise RunDirError(
-                run_dir, f"these options contradict its config.json: {'; '.join(diffs)} (a resumed run keeps its settings)"
+                run_dir,
+                f"these options contradict its config.json: {'; '.join(diffs)} (a resumed run keeps its settings; "
+                "only --steps may grow, to extend it)",
             )
+        if longer is None and run_state(run_dir) == "finished":
+            print(f"{run_dir}: already finished ({describe_run(run_dir)}); nothing to do.")
+            return 0
         cfg.log.progress_bar = wanted.log.progress_bar
     else:
         cfg = build_train_config(args, extra)

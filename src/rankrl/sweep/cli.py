@@ -16,6 +16,7 @@ examples:
   rankrl sweep sweeps/paper.yaml --backend local --workers 4 --set teacher.kind=sim
   rankrl sweep sweeps/paper.yaml --backend ray --address auto --num-gpus 0.25
   rankrl sweep sweeps/reproduce.yaml --only '*/oracle/*'      # the runs whose id matches
+  rankrl sweep sweeps/mt1.yaml --steps 150000 --extend      # continue finished 100k runs to 150k
 Rerunning the same command skips finished runs and resumes unfinished ones.
 """
 
@@ -48,7 +49,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else spec.default_out()
     if args.dry_run:
-        dry_run(spec, out)
+        dry_run(spec, out, extend=args.extend)
         return 0
     resources = Resources(
         num_cpus=spec.resources.num_cpus if args.num_cpus is None else args.num_cpus,
@@ -68,6 +69,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         address=args.address,
         resources=resources,
         max_retries=args.max_retries,
+        extend=args.extend,
     )
     return 1 if any(o.status == "failed" for o in outcomes) else 0
 
@@ -89,6 +91,8 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="sweep output directory (default: the file's out, or runs/NAME)")
     p.add_argument("--dry-run", action="store_true", help="list the runs and estimate teacher requests, tokens and cost")
     p.add_argument("--steps", type=int, default=None, help="override loop.total_steps of every run")
+    p.add_argument("--extend", action="store_true",
+                   help="continue finished runs that are shorter than --steps (or the file's steps) to the new length")
     p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="extra dotted override (repeatable)")
     p.add_argument("--only", action="append", metavar="PATTERN",
                    help="run only the runs whose id (task/method-k-m/seedN) matches this glob (repeatable)")

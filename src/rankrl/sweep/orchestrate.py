@@ -22,7 +22,7 @@ from rankrl.sweep.display import SweepProgress, print_summary
 from rankrl.sweep.estimate import RunEstimate, estimate_run
 from rankrl.sweep.execute import CommandFactory, Runner, RunOutcome
 from rankrl.config import TrainConfig
-from rankrl.rundir import prepare_run_dir, run_state, stored_config_differences
+from rankrl.rundir import CONFIG_FILE, extension_of, prepare_run_dir, run_state, stored_config_differences
 from rankrl.sweep.spec import Resources, SweepSpec
 
 Backend = Literal["local", "ray"]
@@ -63,8 +63,12 @@ def run_sweep(
     runner: Optional[Runner] = None,
     command: Optional[CommandFactory] = None,
     console: Optional[Console] = None,
+    extend: bool = False,
 ) -> list[RunOutcome]:
     """Run every unfinished run of ``spec`` under ``out``; returns one outcome per run, in grid order.
+
+    With ``extend``, a stored run that differs from the sweep's only by a shorter
+    ``loop.total_steps`` is continued to the sweep's length (:func:`rankrl.rundir.prepare_run_dir`).
 
     ``runner`` (Ray; default :func:`rankrl.loop.train`) and ``command`` (local; default
     :func:`rankrl.sweep.execute.train_command`) replace how one run is performed, for tests.
@@ -84,7 +88,7 @@ def run_sweep(
     todo: list[tuple[str, Path]] = []
     for run in spec.runs:
         run_dir = run.run_dir(out).resolve()  # absolute: Ray workers need not share our working directory
-        if prepare_run_dir(run_dir, run.config_for(out)) == "finished":
+        if prepare_run_dir(run_dir, run.config_for(out), extend=extend) == "finished":
             outcomes[run.run_id] = RunOutcome(run.run_id, "skipped")
         else:
             todo.append((run.run_id, run_dir))
@@ -124,16 +128,24 @@ def _fmt_cost(c: Optional[float]) -> str:
 
 CONFLICT = "other settings"
 """The dry run's state for a run directory started with another configuration (the sweep would stop on it)."""
+SHORTER = "shorter (--extend)"
+"""The dry run's state for a run directory that only asks for fewer steps (``--extend`` continues it)."""
+EXTEND = "to extend"
+"""The dry run's state, with ``--extend``, for a run that the sweep would continue to its new length."""
 
 
-def _dry_state(run_dir: Path, cfg: TrainConfig) -> str:
-    """What :func:`run_sweep` would find in ``run_dir``: new, resumable, finished, or :data:`CONFLICT`."""
+def _dry_state(run_dir: Path, cfg: TrainConfig, extend: bool = False) -> str:
+    """What :func:`run_sweep` would find: new, resumable, finished, :data:`EXTEND`, :data:`SHORTER` or :data:`CONFLICT`."""
     if not run_dir.exists():
         return "new"
-    return CONFLICT if stored_config_differences(run_dir, cfg) else run_state(run_dir)
+    if not stored_config_differences(run_dir, cfg):
+        return run_state(run_dir)
+    if extension_of(TrainConfig.load(run_dir / CONFIG_FILE), cfg) is None:
+        return CONFLICT
+    return EXTEND if extend else SHORTER
 
 
-def estimate_sweep(spec: SweepSpec, out: Path) -> list[tuple[str, str, RunEstimate]]:
+def estimate_sweep(spec: SweepSpec, out: Path, extend: bool = False) -> list[tuple[str, str, RunEstimate]]:
     """``(run_id, state, estimate)`` per run; nothing is created or spent.
 
     ``state`` is what the sweep would find: ``new``, ``resumable``, ``finished``, or
@@ -149,7 +161,7 @@ def estimate_sweep(spec: SweepSpec, out: Path) -> list[tuple[str, str, RunEstima
         if run.config.teacher.kind == "openai" and file not in prices_cache:
             prices_cache[file] = pricing.load_prices(file)
         est = estimate_run(run.config, prices_cache.get(file))
-        rows.append((run.run_id, _dry_state(run.run_dir(out), run.config_for(out)), est))
+        rows.append((run.run_id, _dry_state(run.run_dir(out), run.config_for(out), extend), est))
     return rows
 
 
@@ -171,10 +183,12 @@ def _by_configuration(spec: SweepSpec, rows: list[tuple[str, str, RunEstimate]])
     return table
 
 
-def dry_run(spec: SweepSpec, out: Path, console: Optional[Console] = None) -> list[tuple[str, str, RunEstimate]]:
+def dry_run(
+    spec: SweepSpec, out: Path, console: Optional[Console] = None, extend: bool = False
+) -> list[tuple[str, str, RunEstimate]]:
     """Print the runs and the estimated teacher requests, tokens and cost of the sweep."""
     console = console or Console(width=max(Console().width, 132))
-    rows = estimate_sweep(spec, out)
+    rows = estimate_sweep(spec, out, extend)
     by_id = {run.run_id: run for run in spec.runs}
     table = Table(title=f"sweep {spec.name}: {len(rows)} runs -> {out}")
     for name, justify in [("run", "left"), ("state", "left"), ("teacher", "left"), ("steps", "right"),

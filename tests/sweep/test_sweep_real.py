@@ -45,6 +45,16 @@ def test_tiny_sweep_local_backend_then_rerun_then_report(tmp_path):
     assert main(["sweep", str(CI_TINY), "--backend", "local", "--out", str(out)]) == 0  # idempotent
     assert set(statuses(out).values()) == {"skipped"}
 
+    # a longer sweep is refused with the way on, then --extend continues every run
+    assert main(["sweep", str(CI_TINY), "--backend", "local", "--out", str(out), "--steps", "1500"]) == 2
+    assert main(["sweep", str(CI_TINY), "--backend", "local", "--workers", "2", "--out", str(out),
+                 "--steps", "1500", "--extend"]) == 0
+    for run in spec.runs:
+        summary = finished_summary(out / run.run_id)
+        assert summary["env_steps"] == 1500 and summary["extensions"][0]["from_steps"] == 1000
+        assert summary["teacher_requests"] == 5 * run.config.loop.m
+        assert list(pd.read_csv(out / run.run_id / "eval.csv")["env_step"]) == [500, 1000, 1500]
+
     report = tmp_path / "report"
     assert main(["report", str(out), "--out", str(report), "--bootstrap-reps", "200"]) == 0
     final = pd.read_csv(report / "final_success.csv")

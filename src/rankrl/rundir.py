@@ -107,10 +107,15 @@ def config_differences(stored: TrainConfig, wanted: TrainConfig) -> list[str]:
     return diffs
 
 
-def stored_config_differences(run_dir: Path, cfg: TrainConfig) -> list[str]:
-    """:func:`config_differences` between the run directory's ``config.json`` and ``cfg``; [] when it has none."""
+def compare_with_stored(run_dir: Path, cfg: TrainConfig) -> tuple[list[str], bool]:
+    """:func:`config_differences` between the run directory's ``config.json`` and ``cfg`` ([] when it
+    has none), and whether they amount to a longer ``loop.total_steps`` only (:func:`extension_of`)."""
     path = Path(run_dir) / CONFIG_FILE
-    return config_differences(TrainConfig.load(path), cfg) if path.exists() else []
+    if not path.exists():
+        return [], False
+    stored = TrainConfig.load(path)
+    diffs = config_differences(stored, cfg)
+    return diffs, bool(diffs) and extension_of(stored, cfg) is not None
 
 
 def prepare_run_dir(run_dir: Path, cfg: TrainConfig, extend: bool = False) -> RunState:
@@ -131,18 +136,17 @@ def prepare_run_dir(run_dir: Path, cfg: TrainConfig, extend: bool = False) -> Ru
     run_dir = Path(run_dir)
     path = run_dir / CONFIG_FILE
     if path.exists():
-        diffs = stored_config_differences(run_dir, cfg)
+        diffs, longer = compare_with_stored(run_dir, cfg)
         if diffs:
             shown = "; ".join(diffs[:5]) + (f"; ... ({len(diffs)} fields)" if len(diffs) > 5 else "")
-            longer = extension_of(TrainConfig.load(path), cfg)
-            if longer is None or not extend:
+            if not (longer and extend):
                 hint = ", or pass --extend to continue it to the new length" if longer else ""
                 raise ConfigError(
                     f"run directory {run_dir}",
                     shown,
                     f"the configuration it was started with: use another --out, or delete that run directory{hint}",
                 )
-            require_checkpoint_to_extend(run_dir, longer[1])
+            require_checkpoint_to_extend(run_dir, cfg.loop.total_steps)
             _save_config(cfg, path)
     else:
         run_dir.mkdir(parents=True, exist_ok=True)

@@ -22,7 +22,7 @@ from rankrl.sweep.display import SweepProgress, print_summary
 from rankrl.sweep.estimate import RunEstimate, estimate_run
 from rankrl.sweep.execute import CommandFactory, Runner, RunOutcome
 from rankrl.config import TrainConfig
-from rankrl.rundir import CONFIG_FILE, extension_of, prepare_run_dir, run_state, stored_config_differences
+from rankrl.rundir import compare_with_stored, prepare_run_dir, run_state
 from rankrl.sweep.spec import Resources, SweepSpec
 
 Backend = Literal["local", "ray"]
@@ -138,9 +138,10 @@ def _dry_state(run_dir: Path, cfg: TrainConfig, extend: bool = False) -> str:
     """What :func:`run_sweep` would find: new, resumable, finished, :data:`EXTEND`, :data:`SHORTER` or :data:`CONFLICT`."""
     if not run_dir.exists():
         return "new"
-    if not stored_config_differences(run_dir, cfg):
+    diffs, longer = compare_with_stored(run_dir, cfg)
+    if not diffs:
         return run_state(run_dir)
-    if extension_of(TrainConfig.load(run_dir / CONFIG_FILE), cfg) is None:
+    if not longer:
         return CONFLICT
     return EXTEND if extend else SHORTER
 

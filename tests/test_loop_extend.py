@@ -106,6 +106,18 @@ def test_an_extension_cut_short_is_not_finished_and_resumes(short_run, reference
     assert _eval_rows(short_run) == _eval_rows(reference)
 
 
+def test_a_run_whose_newest_checkpoint_is_older_than_its_end_extends_from_it(short_run, reference):
+    """Runs trained before every run checkpointed its last iteration end at an older checkpoint:
+    the extension retrains the iterations after it, exactly as the first time, then goes on."""
+    shutil.rmtree(short_run / "checkpoints" / "ckpt-00006")
+    (short_run / "checkpoints" / "LATEST").write_text("ckpt-00004\n")
+    summary = train(_config(LONG), short_run, resume=True)
+    assert summary["iterations"] == 9
+    assert summary["extensions"] == [{"from_steps": SHORT, "to_steps": LONG, "at_iteration": 4}]
+    assert [_comparable(x) for x in _lines(short_run)] == [_comparable(x) for x in _lines(reference)]
+    assert _eval_rows(short_run) == _eval_rows(reference)
+
+
 def test_a_run_cannot_be_shortened_and_nothing_is_touched(short_run):
     before = {p.name: p.read_bytes() for p in short_run.iterdir() if p.is_file() and p.name != ".lock"}
     with pytest.raises(RunDirError, match="cannot be shortened"):

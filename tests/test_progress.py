@@ -61,6 +61,50 @@ def test_the_bar_shows_iterations_steps_success_teacher_and_times():
 
 
 
+def test_without_a_terminal_it_prints_a_line_at_the_start_at_each_evaluation_and_at_the_end():
+    # what `nohup rankrl train ... > log` and a sweep's sweep.log get instead of a bar that never draws
+    clock = [0.0]
+    out = Console(file=io.StringIO(), force_terminal=False, width=80)
+    evals = {4: EvalResult(0.25, 0.1, 1.0, 0.5, 20), 8: EvalResult(0.5, 0.5, 2.0, 0.9, 20)}
+    with TrainProgress(10, 5000, enabled=True, console=out, heartbeat_s=1000.0, clock=lambda: clock[0]) as bar:
+        assert not bar.live
+        last = None
+        for iteration in range(2, 11):  # resumed at iteration 2, one iteration every 10 s
+            last = evals.get(iteration, last)
+            bar.update(iteration, iteration * 500, last, {"requests": 3 * iteration, "cost": 0.0})
+            clock[0] += 10.0
+    lines = out.file.getvalue().splitlines()
+    assert lines == [
+        "train: iteration 2/10, step 1,000/5,000 | teacher 6 calls $0.00 | 0:00:00 elapsed",
+        "train: iteration 4/10, step 2,000/5,000 | success 25% (10% at the end) | teacher 12 calls $0.00"
+        " | 0:00:20 elapsed, about 0:01:00 left",
+        "train: iteration 8/10, step 4,000/5,000 | success 50% (50% at the end) | teacher 24 calls $0.00"
+        " | 0:01:00 elapsed, about 0:00:20 left",
+        "train: iteration 10/10, step 5,000/5,000 | success 50% | teacher 30 calls $0.00 | 0:01:20 elapsed",
+    ]
+
+
+def test_without_a_terminal_a_long_stretch_without_evaluations_still_prints_a_line_now_and_then():
+    clock = [0.0]
+    out = Console(file=io.StringIO(), force_terminal=False, width=80)
+    with TrainProgress(100, 50000, enabled=True, console=out, heartbeat_s=60.0, clock=lambda: clock[0]) as bar:
+        for iteration in range(0, 31):  # an iteration every 25 s, no evaluation
+            bar.update(iteration, iteration * 500, None, {})
+            clock[0] += 25.0
+    steps = [line.split(", ")[1].split(" |")[0] for line in out.file.getvalue().splitlines()]
+    assert steps == ["step 0/50,000", "step 1,500/50,000", "step 3,000/50,000", "step 4,500/50,000",
+                     "step 6,000/50,000", "step 7,500/50,000", "step 9,000/50,000", "step 10,500/50,000",
+                     "step 12,000/50,000", "step 13,500/50,000", "step 15,000/50,000"]
+
+
+def test_disabled_it_prints_nothing_even_without_a_terminal():
+    out = Console(file=io.StringIO(), force_terminal=False, width=80)
+    with TrainProgress(10, 5000, enabled=False, console=out) as bar:
+        for iteration in range(11):
+            bar.update(iteration, iteration * 500, EvalResult(1.0, 1.0, 1.0, 1.0, 20), {})
+    assert out.file.getvalue() == ""
+
+
 def test_the_end_of_run_report_says_how_training_went(tmp_path):
     from rankrl.progress import print_run_summary, training_success_text
     from rankrl.runlog import EVAL_COLUMNS

@@ -1,11 +1,15 @@
 """Live progress bars and the end-of-run summary.
 
 Training shows step, iteration, latest success rate, teacher calls and cost and, while a
-teacher keeps the loop waiting, a status line under the bar (where to give the labels)."""
+teacher keeps the loop waiting, a status line under the bar (where to give the labels).
+When the output is not a terminal (``nohup``, a sweep's ``sweep.log``) a live bar would
+print nothing until the run ends, so training prints plain progress lines instead."""
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Optional
+import datetime
+import time
+from typing import Any, Callable, Iterable, Optional
 
 from rich.console import Console, RenderableType
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -42,33 +46,79 @@ def progress_bar(label: str, console: Console) -> _ProgressWithStatus:
 
 
 class TrainProgress:
-    """Context manager around a rich progress bar; a no-op when disabled (tests, sweeps)."""
+    """Context manager around a rich progress bar; a no-op when disabled (tests, ``--no-progress``).
 
-    def __init__(self, iterations: int, total_steps: int, enabled: bool = True, console: Optional[Console] = None):
+    On a terminal it is a live bar.  Otherwise it prints one line when training starts,
+    one per new evaluation, one at the end, and one every ``heartbeat_s`` seconds without
+    an evaluation, so that ``tail -f`` on a log shows how far a long run has got.
+    """
+
+    def __init__(
+        self,
+        iterations: int,
+        total_steps: int,
+        enabled: bool = True,
+        console: Optional[Console] = None,
+        *,
+        heartbeat_s: float = 600.0,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         self.enabled = enabled
         self.iterations = iterations
         self.total_steps = total_steps
         self.console = console or Console(stderr=True)
+        self.live = enabled and (self.console.is_terminal or self.console.is_jupyter)
+        self.heartbeat_s = heartbeat_s
+        self._clock = clock
         self._progress: Optional[_ProgressWithStatus] = None
         self._task = None
         self._status: Optional[str] = None
+        self._started: Optional[tuple[float, int]] = None  # (time, iteration) of the first update
+        self._last_line_at = 0.0
+        self._last_eval: Any = None
 
     def __enter__(self) -> "TrainProgress":
-        if self.enabled:
+        if self.live:
             self._progress = progress_bar("train", self.console)
             self._progress.__enter__()
             self._task = self._progress.add_task("train", total=self.iterations, info="")
         return self
 
     def update(self, iteration: int, env_step: int, last_eval: Any, teacher: dict[str, float]) -> None:
-        if self._progress is None:
+        if not self.enabled:
             return
         parts = [f"step {env_step:,}/{self.total_steps:,}"]
         if last_eval is not None:
             parts.append(f"success {last_eval.success_rate:.0%}")
         if teacher:
             parts.append(f"teacher {int(teacher.get('requests', 0))} calls ${teacher.get('cost', 0.0):.2f}")
-        self._progress.update(self._task, completed=iteration, info=" | ".join(parts))
+        if self._progress is not None:
+            self._progress.update(self._task, completed=iteration, info=" | ".join(parts))
+            return
+        now = self._clock()
+        first = self._started is None
+        if first:
+            self._started = (now, iteration)
+        new_eval = last_eval is not None and last_eval is not self._last_eval
+        self._last_eval = last_eval
+        done = iteration >= self.iterations
+        if not (first or new_eval or done or now - self._last_line_at >= self.heartbeat_s):
+            return
+        self._last_line_at = now
+        if new_eval:
+            parts[1] += f" ({last_eval.success_rate_final:.0%} at the end)"
+        self.console.print(f"train: iteration {iteration}/{self.iterations}, " + " | ".join(parts) + self._times(now, iteration),
+                           soft_wrap=True, highlight=False, markup=False)
+
+    def _times(self, now: float, iteration: int) -> str:
+        assert self._started is not None
+        start, from_iteration = self._started
+        elapsed = now - start
+        text = f" | {_clock_text(elapsed)} elapsed"
+        done_here = iteration - from_iteration
+        if done_here > 0 and iteration < self.iterations:
+            text += f", about {_clock_text(elapsed / done_here * (self.iterations - iteration))} left"
+        return text
 
     def note(self, message: str) -> None:
         self.console.print(f"[yellow]{message}[/]")
@@ -95,6 +145,11 @@ class TrainProgress:
         if self._progress is not None:
             self._progress.__exit__(*exc)
             self._progress = None
+
+
+def _clock_text(seconds: float) -> str:
+    """E.g. 0:12:05 (hours:minutes:seconds, as rich's bar shows times)."""
+    return str(datetime.timedelta(seconds=round(seconds)))
 
 
 _BLOCKS = "▁▂▃▄▅▆▇█"

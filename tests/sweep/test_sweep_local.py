@@ -42,6 +42,9 @@ def test_retry_resumes_failures_are_listed_and_a_rerun_skips_finished_runs(tmp_p
     text = console.file.getvalue()
     assert "2 finished, 0 skipped (already finished), 2 failed" in text
     assert "cartpole/pl-k3-m2/seed1" in text.split("failed runs")[1]
+    # no terminal here, so each start is a line too, pointing at the run's log
+    assert f"started  cartpole/pl-k3-m2/seed0; its progress: {out / pl.run_id / 'sweep.log'}" in text
+    assert "started  cartpole/bt-pairwise-m2/seed0 (attempt 2)" in text
     with (out / "sweep_status.csv").open() as f:
         status = {row["run_id"]: row["status"] for row in csv.DictReader(f)}
     assert status == {o: outcomes[o].status for o in outcomes}
@@ -64,6 +67,14 @@ def test_workers_run_at_the_same_time(tmp_path, script):
     starts = [float((out / o.run_id / "attempts.txt").read_text().split()[1]) for o in outcomes]
     ends = [summary(out / o.run_id)["end"] for o in outcomes]
     assert max(starts) < min(ends)  # the second started before the first ended
+
+
+def test_on_a_terminal_the_bar_stands_for_the_start_lines(tmp_path, script):
+    spec = tiny_sweep(seeds=(0,), methods=[{"method": "pl", "k": [3]}])
+    console = Console(file=io.StringIO(), width=200, force_terminal=True, color_system=None)
+    run_sweep(spec, tmp_path / "sweep", backend="local", workers=1, command=fake_command(script), console=console)
+    text = console.file.getvalue()
+    assert "finished cartpole/pl-k3-m2/seed0" in text and "started" not in text
 
 
 def test_cli_exit_code_is_non_zero_when_a_run_fails(tmp_path, script, monkeypatch, capsys):

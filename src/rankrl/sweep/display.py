@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Optional
 
 from rich.console import Console
@@ -12,7 +13,11 @@ from rankrl.sweep.execute import RunOutcome
 
 
 class SweepProgress:
-    """A progress bar over the runs of a sweep, with one line per run that ends."""
+    """A progress bar over the runs of a sweep, with one line per run that ends.
+
+    Without a terminal (a sweep under ``nohup``) the bar never draws, so each run that
+    starts gets a line too, naming the log its progress lines go to.
+    """
 
     def __init__(self, total: int, label: str, console: Optional[Console] = None):
         self.console = console or Console(stderr=True)
@@ -39,6 +44,17 @@ class SweepProgress:
 
     def note(self, text: str) -> None:
         self.progress.console.print(text)
+
+    def started(self, run_id: str, log: Optional[Path] = None, attempt: int = 1, verb: str = "started") -> None:
+        """Say that a run started (only without a terminal, where the bar shows nothing).
+
+        ``log``: where the run's own progress lines go (the local backend's ``sweep.log``).
+        """
+        if self.console.is_terminal or self.console.is_jupyter:
+            return
+        again = f" (attempt {attempt})" if attempt > 1 else ""
+        where = f"; its progress: {log}" if log is not None else ""
+        self.note(f"{verb}  {run_id}{again}{where}")
 
     def done(self, outcome: RunOutcome) -> None:
         if outcome.status == "failed":

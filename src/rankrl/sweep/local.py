@@ -82,6 +82,8 @@ def run_local(
         process = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=subprocess.DEVNULL)
         first_start.setdefault(run_id, time.monotonic())
         running.append(_Attempt(run_id, run_dir, process, log, time.monotonic()))
+        if progress is not None:
+            progress.started(run_id, run_dir / LOG_FILE, attempts[run_id])
 
     try:
         while pending or running:

@@ -108,6 +108,8 @@ def run_ray(
             while queue and len(in_flight) < limit:
                 run_id, run_dir = queue.pop(0)
                 in_flight[task.remote(str(run_dir), runner, threads)] = (run_id, run_dir, time.monotonic())
+                if progress is not None:
+                    progress.started(run_id, verb="submitted")
             if progress is not None:
                 progress.running(len(in_flight))
             ready, _ = ray.wait(list(in_flight), num_returns=1, timeout=1.0)

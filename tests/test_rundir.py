@@ -177,6 +177,16 @@ def test_a_killed_process_leaves_no_lock_behind(tmp_path):
     RunLock(tmp_path).acquire().release()  # the kernel dropped the dead process's lock
 
 
+def test_lock_holder_names_the_training_process_and_creates_nothing(tmp_path):
+    from rankrl.rundir import lock_holder
+
+    assert lock_holder(tmp_path / "missing") is None and not (tmp_path / "missing").exists()
+    with RunLock(tmp_path):
+        assert lock_holder(tmp_path) == str(os.getpid())
+    assert lock_holder(tmp_path) is None  # released; the lock file stays, unheld
+    RunLock(tmp_path).acquire().release()  # and probing it never blocks a trainer
+
+
 def test_prepare_fresh_allows_the_same_run_stopped_before_any_checkpoint(started):
     run = started
     assert prepare_fresh(run, tiny_config(**SMALL)) is None  # nothing resumable would be lost

@@ -263,6 +263,29 @@ def prepare_fresh(run_dir: Path, cfg: TrainConfig, overwrite: bool = False) -> O
     return None
 
 
+def lock_holder(run_dir: Path) -> Optional[str]:
+    """The pid (as the lock file gives it) of the process training in ``run_dir``, or None when none is.
+
+    Probes :class:`RunLock`'s lock with a non-blocking shared lock, released at once;
+    creates nothing.
+    """
+    import fcntl
+
+    try:
+        fd = os.open(Path(run_dir) / LOCK_FILE, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
 class RunLock:
     """An exclusive OS lock on a run directory for the life of one process's training.
 

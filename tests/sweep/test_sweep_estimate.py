@@ -82,8 +82,8 @@ def test_cli_dry_run(tmp_path, capsys):
     assert main(["sweep", str(SWEEPS / "ablation-m1.yaml"), "--dry-run", "--out", str(out), "--steps", "50000"]) == 0
     text = capsys.readouterr().out
     # 50,000 steps: 100 iterations, 82 of them with feedback; M = 1 -> 82 requests, M = 4 -> 328.
-    assert re.search(r"drawer-open/pl-k3-m1/seed4\s*│\s*new\s*│[^│]*│\s*50,000\s*│\s*82\s*│", text)
-    assert re.search(r"drawer-open/bt-kwise-k3-m4/seed0\s*│\s*new\s*│[^│]*│\s*50,000\s*│\s*328\s*│", text)
+    assert re.search(r"drawer-open/pl-k3-m1/seed4\s*│\s*new\s*│\s*-\s*│[^│]*│\s*50,000\s*│\s*82\s*│", text)
+    assert re.search(r"drawer-open/bt-kwise-k3-m4/seed0\s*│\s*new\s*│\s*-\s*│[^│]*│\s*50,000\s*│\s*328\s*│", text)
     assert not out.exists()
     assert main(["sweep", str(SWEEPS / "paper.yaml"), "--dry-run", "--set", "loop.k=3"]) == 2  # grid field
     assert "the grid sets" in capsys.readouterr().err
@@ -109,3 +109,25 @@ def test_dry_run_marks_a_run_directory_with_other_settings(tmp_path):
     assert TrainConfig.load(second.run_dir(out) / "config.json").reward.lr == 1e-5  # the dry run changed nothing
     with pytest.raises(ConfigError, match="reward.lr"):  # and the real sweep does refuse it
         prepare_run_dir(second.run_dir(out), second.config_for(out))
+
+
+def test_dry_run_shows_runs_another_process_trains_and_the_newest_evaluation(tmp_path):
+    from rankrl.rundir import RunLock, prepare_run_dir
+    from rankrl.runlog import EVAL_COLUMNS
+    from rankrl.sweep.orchestrate import RUNNING
+
+    spec = load_sweep(SWEEPS / "ablation-m1.yaml")
+    out = tmp_path / "runs"
+    first, second = spec.runs[0], spec.runs[1]
+    for run in (first, second):
+        prepare_run_dir(run.run_dir(out), run.config_for(out))
+        (run.run_dir(out) / "eval.csv").write_text(
+            ",".join(EVAL_COLUMNS) + "\n10000,19,0.0,0.0,1.0,0.0,20\n20000,39,0.45,0.25,2.0,0.5,20\n")
+    buffer = io.StringIO()
+    with RunLock(first.run_dir(out)):
+        states = {run_id: state for run_id, state, _ in dry_run(spec, out, Console(file=buffer, width=200))}
+    assert states[first.run_id] == RUNNING and states[second.run_id] == "new"  # no checkpoint yet
+    assert re.search(rf"{first.run_id}\s*│\s*running\s*│\s*20,000: 45%\s*│", buffer.getvalue())
+    buffer = io.StringIO()
+    states = {run_id: state for run_id, state, _ in dry_run(spec, out, Console(file=buffer, width=200))}
+    assert states[first.run_id] == "new"  # the lock went with its holder

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 
 import pytest
 from rich.console import Console
@@ -91,3 +92,22 @@ def test_cli_exit_code_is_non_zero_when_a_run_fails(tmp_path, script, monkeypatc
     assert main(["sweep", str(sweep_file), "--out", str(out), "--workers", "0"]) == 2
     assert main(["sweep", str(sweep_file), "--out", str(out), "--steps", "2000"]) == 2  # changed config: refused
     assert "loop.total_steps" in capsys.readouterr().err
+
+
+def test_a_run_another_process_trains_is_left_to_it(tmp_path, script):
+    from rankrl.rundir import RunLock
+
+    spec = tiny_sweep(seeds=(0,), methods=[{"method": "pl", "k": [3, 4]}])
+    out = tmp_path / "sweep"
+    busy = spec.runs[0]
+    busy.run_dir(out).mkdir(parents=True)
+    console = quiet()
+    with RunLock(busy.run_dir(out)):  # as another sweep over the same --out would hold it
+        outcomes = {o.run_id: o for o in run_sweep(spec, out, backend="local", workers=2,
+                                                   command=fake_command(script), console=console)}
+    assert outcomes[busy.run_id].status == "running"
+    assert not (busy.run_dir(out) / "attempts.txt").exists()  # never started here
+    assert outcomes[spec.runs[1].run_id].status == "finished"
+    text = console.file.getvalue()
+    assert f"1 runs are training in another process, left to it: {busy.run_id} (pid {os.getpid()})" in text
+    assert "1 finished, 0 skipped (already finished), 1 left to another process training them, 0 failed" in text

@@ -69,10 +69,11 @@ class SweepProgress:
 def print_summary(outcomes: list[RunOutcome], console: Optional[Console] = None) -> None:
     """Counts per status, then every failed run with its error."""
     console = console or Console(stderr=True)
-    counts = {s: sum(o.status == s for o in outcomes) for s in ("finished", "skipped", "failed")}
+    counts = {s: sum(o.status == s for o in outcomes) for s in ("finished", "skipped", "running", "failed")}
+    elsewhere = f"{counts['running']} left to another process training them, " if counts["running"] else ""
     console.print(
         f"sweep: {counts['finished']} finished, {counts['skipped']} skipped (already finished), "
-        f"{counts['failed']} failed"
+        f"{elsewhere}{counts['failed']} failed"
     )
     failed = [o for o in outcomes if o.status == "failed"]
     if failed:

@@ -33,7 +33,8 @@ class RunOutcome:
     """What happened to one run of a sweep."""
 
     run_id: str
-    status: Literal["finished", "skipped", "failed"]
+    status: Literal["finished", "skipped", "running", "failed"]
+    """``skipped``: already finished; ``running``: another process is training it, so this sweep left it alone."""
     attempts: int = 0
     seconds: float = 0.0
     error: Optional[str] = None

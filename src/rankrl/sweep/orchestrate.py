@@ -22,7 +22,8 @@ from rankrl.sweep.display import SweepProgress, print_summary
 from rankrl.sweep.estimate import RunEstimate, estimate_run
 from rankrl.sweep.execute import CommandFactory, Runner, RunOutcome
 from rankrl.config import TrainConfig
-from rankrl.rundir import compare_with_stored, prepare_run_dir, run_state
+from rankrl.rundir import compare_with_stored, lock_holder, prepare_run_dir, run_state
+from rankrl.runlog import read_eval
 from rankrl.sweep.spec import Resources, SweepSpec
 
 Backend = Literal["local", "ray"]
@@ -86,14 +87,22 @@ def run_sweep(
 
     outcomes: dict[str, RunOutcome] = {}
     todo: list[tuple[str, Path]] = []
+    elsewhere: list[str] = []
     for run in spec.runs:
         run_dir = run.run_dir(out).resolve()  # absolute: Ray workers need not share our working directory
-        if prepare_run_dir(run_dir, run.config_for(out), extend=extend) == "finished":
+        owner = lock_holder(run_dir)
+        if owner is not None:  # e.g. another sweep over the same --out, with another --only
+            outcomes[run.run_id] = RunOutcome(run.run_id, "running")
+            elsewhere.append(f"{run.run_id} (pid {owner})")
+        elif prepare_run_dir(run_dir, run.config_for(out), extend=extend) == "finished":
             outcomes[run.run_id] = RunOutcome(run.run_id, "skipped")
         else:
             todo.append((run.run_id, run_dir))
-    if outcomes:
-        console.print(f"{len(outcomes)} of {len(spec.runs)} runs already finished: skipped")
+    skipped = sum(o.status == "skipped" for o in outcomes.values())
+    if skipped:
+        console.print(f"{skipped} of {len(spec.runs)} runs already finished: skipped")
+    if elsewhere:
+        console.print(f"{len(elsewhere)} runs are training in another process, left to it: {', '.join(elsewhere)}")
 
     if todo:
         with SweepProgress(len(todo), f"{spec.name} ({backend})", console) as progress:
@@ -132,12 +141,17 @@ SHORTER = "shorter (--extend)"
 """The dry run's state for a run directory that only asks for fewer steps (``--extend`` continues it)."""
 EXTEND = "to extend"
 """The dry run's state, with ``--extend``, for a run that the sweep would continue to its new length."""
+RUNNING = "running"
+"""The dry run's state for a run another process is training now (the sweep leaves it alone)."""
 
 
 def _dry_state(run_dir: Path, cfg: TrainConfig, extend: bool = False) -> str:
-    """What :func:`run_sweep` would find: new, resumable, finished, :data:`EXTEND`, :data:`SHORTER` or :data:`CONFLICT`."""
+    """What :func:`run_sweep` would find: new, resumable, finished, :data:`RUNNING`, :data:`EXTEND`,
+    :data:`SHORTER` or :data:`CONFLICT`."""
     if not run_dir.exists():
         return "new"
+    if lock_holder(run_dir) is not None:
+        return RUNNING
     diffs, longer = compare_with_stored(run_dir, cfg)
     if not diffs:
         return run_state(run_dir)
@@ -184,6 +198,15 @@ def _by_configuration(spec: SweepSpec, rows: list[tuple[str, str, RunEstimate]])
     return table
 
 
+def _last_eval_text(run_dir: Path) -> str:
+    """E.g. ``30,000: 45%`` (the run's newest evaluation: its step and success at any step), or ``-``."""
+    try:
+        rows = read_eval(run_dir)
+    except (OSError, ValueError):
+        return "-"
+    return f"{int(rows[-1]['env_step']):,}: {rows[-1]['success_rate']:.0%}" if rows else "-"
+
+
 def dry_run(
     spec: SweepSpec, out: Path, console: Optional[Console] = None, extend: bool = False
 ) -> list[tuple[str, str, RunEstimate]]:
@@ -192,13 +215,14 @@ def dry_run(
     rows = estimate_sweep(spec, out, extend)
     by_id = {run.run_id: run for run in spec.runs}
     table = Table(title=f"sweep {spec.name}: {len(rows)} runs -> {out}")
-    for name, justify in [("run", "left"), ("state", "left"), ("teacher", "left"), ("steps", "right"),
+    for name, justify in [("run", "left"), ("state", "left"), ("last eval", "right"), ("teacher", "left"), ("steps", "right"),
                           ("requests", "right"), ("input tok", "right"), ("output tok", "right"), ("cost", "right")]:
         table.add_column(name, justify=justify)  # type: ignore[arg-type]
     for run_id, state, est in rows:
         cfg = by_id[run_id].config
         teacher = "-" if est.queries == 0 else (cfg.teacher.model if cfg.teacher.kind == "openai" else "sim")
-        table.add_row(run_id, state, teacher, _fmt_int(cfg.loop.total_steps), _fmt_int(est.requests),
+        table.add_row(run_id, state, _last_eval_text(by_id[run_id].run_dir(out)), teacher,
+                      _fmt_int(cfg.loop.total_steps), _fmt_int(est.requests),
                       _fmt_int(est.input_tokens), _fmt_int(est.output_tokens), _fmt_cost(est.cost))
 
     def total(selected: list[RunEstimate]) -> tuple[str, str, str, str]:
@@ -208,10 +232,10 @@ def dry_run(
                 _fmt_int(sum(e.output_tokens for e in selected)), _fmt_cost(cost))
 
     table.add_section()
-    table.add_row("[bold]total", "", "", "", *total([e for _, _, e in rows]))
+    table.add_row("[bold]total", "", "", "", "", *total([e for _, _, e in rows]))
     remaining = [e for _, state, e in rows if state != "finished"]
     if len(remaining) != len(rows):
-        table.add_row("[bold]still to run", f"{len(remaining)} runs", "", "", *total(remaining))
+        table.add_row("[bold]still to run", f"{len(remaining)} runs", "", "", "", *total(remaining))
     console.print(table)
     console.print(_by_configuration(spec, rows))
     conflicts = [run_id for run_id, state, _ in rows if state == CONFLICT]

@@ -18,6 +18,8 @@ grid:
   - {tasks: [drawer-open, door-close, button-press], methods: [{method: pl, k: [4]}], m: 4, seeds: [0], overrides: {reward.logit_scale: 10}}
   - {tasks: [drawer-open, door-close, button-press], methods: [oracle], seeds: [1]}
   - {tasks: [drawer-open, door-close, button-press], methods: [{method: pl, k: [4]}], m: 4, seeds: [1], overrides: {reward.logit_scale: 10}}
+  - {tasks: [drawer-open, door-close, button-press], methods: [oracle], seeds: [2]}
+  - {tasks: [drawer-open, door-close, button-press], methods: [{method: pl, k: [4]}], m: 4, seeds: [2], overrides: {reward.logit_scale: 10}}
 resources:
   num_cpus: 1
   num_gpus: 0

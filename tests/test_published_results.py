@@ -15,12 +15,13 @@ from typing import Any, Iterator
 import pytest
 
 from rankrl.config import TrainConfig
+from rankrl.rundir import IGNORED_FIELDS
 from rankrl.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 # results/ folders made by a sweep file of the same name without --set overrides
 SWEEPS_WITH_RESULTS = ("reproduce", "mt1", "cartpole", "fixed-nowarmup")
-NOT_COMPARED = {"log.out"}  # where the run happened to be written
+NOT_COMPARED = {".".join(field) for field in IGNORED_FIELDS}  # where it was written, how it showed progress
 
 
 def recorded_differences(made: Any, published: Any, path: str = "") -> Iterator[tuple[str, Any, Any]]:

@@ -40,6 +40,8 @@ def test_tiny_sweep_local_backend_then_rerun_then_report(tmp_path):
         assert summary["teacher_requests"] == 3 * run.config.loop.m  # 4 iterations, 1 of warm-up
         eval_rows = pd.read_csv(out / run.run_id / "eval.csv")
         assert list(eval_rows["env_step"]) == [500, 1000]
+        log = (out / run.run_id / "sweep.log").read_text()  # progress lines, not a bar that never drew
+        assert "train: iteration 4/4, step 1,000/1,000 | success" in log and "\x1b[" not in log
     assert set(statuses(out).values()) == {"finished"}
 
     assert main(["sweep", str(CI_TINY), "--backend", "local", "--out", str(out)]) == 0  # idempotent

@@ -76,7 +76,7 @@ def test_extra_overrides_apply_after_the_files():
     spec = parse_sweep({**base(), "overrides": {"loop.total_steps": 5000}},
                        extra_overrides={"loop.total_steps": 2000, "teacher.kind": "sim"})
     assert spec.runs[0].config.loop.total_steps == 2000
-    assert spec.runs[0].config.log.progress_bar is False  # the sweep shows its own progress
+    assert spec.runs[0].config.log.progress_bar is True  # progress lines, into the run's sweep.log
 
 
 def test_a_blocks_overrides_apply_to_its_runs_only_and_the_command_line_still_wins():

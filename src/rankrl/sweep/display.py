@@ -54,7 +54,7 @@ class SweepProgress:
             return
         again = f" (attempt {attempt})" if attempt > 1 else ""
         where = f"; its progress: {log}" if log is not None else ""
-        self.note(f"{verb}  {run_id}{again}{where}")
+        self.progress.console.print(f"{verb}  {run_id}{again}{where}", soft_wrap=True)  # one line, for grep
 
     def done(self, outcome: RunOutcome) -> None:
         if outcome.status == "failed":

@@ -288,8 +288,9 @@ def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dic
     overrides = _overrides(data.get("overrides"), "overrides")
     command_line = _overrides(extra_overrides, "--set")
     overrides.update(command_line)
-    quiet = apply_overrides(get_preset(preset), {"log.progress_bar": False})  # the sweep shows its own progress
-    base = apply_overrides(quiet, overrides)
+    # log.progress_bar stays on: a run's output goes to its sweep.log, never a terminal, so it
+    # prints progress lines there (rankrl.progress.TrainProgress) rather than a live bar
+    base = apply_overrides(get_preset(preset), overrides)
     max_retries = data.get("max_retries", 1)
     if isinstance(max_retries, bool) or not isinstance(max_retries, int) or max_retries < 0:
         raise ConfigError("max_retries", max_retries, "an integer >= 0")

@@ -16,6 +16,11 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.text import Text
 
 
+def draws_live(console: Console) -> bool:
+    """Whether ``console`` can show a live display (a terminal or Jupyter); elsewhere rich draws nothing until the end."""
+    return console.is_terminal or console.is_jupyter
+
+
 class _ProgressWithStatus(Progress):
     """A rich Progress that shows one status line under its bars (none while ``status`` is None)."""
 
@@ -67,7 +72,7 @@ class TrainProgress:
         self.iterations = iterations
         self.total_steps = total_steps
         self.console = console or Console(stderr=True)
-        self.live = enabled and (self.console.is_terminal or self.console.is_jupyter)
+        self.live = enabled and draws_live(self.console)
         self.heartbeat_s = heartbeat_s
         self._clock = clock
         self._progress: Optional[_ProgressWithStatus] = None

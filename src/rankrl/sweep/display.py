@@ -9,6 +9,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from rankrl.progress import draws_live
 from rankrl.sweep.execute import RunOutcome
 
 
@@ -50,7 +51,7 @@ class SweepProgress:
 
         ``log``: where the run's own progress lines go (the local backend's ``sweep.log``).
         """
-        if self.console.is_terminal or self.console.is_jupyter:
+        if draws_live(self.console):
             return
         again = f" (attempt {attempt})" if attempt > 1 else ""
         where = f"; its progress: {log}" if log is not None else ""

@@ -196,6 +196,12 @@ def test_prepare_fresh_allows_the_same_run_stopped_before_any_checkpoint(started
     assert "not finished, no checkpoint yet" in describe_run(run)
 
 
+def test_describe_run_names_the_process_training_it(started):
+    with RunLock(started):
+        assert describe_run(started).endswith(f": being trained now, by pid {os.getpid()}")
+    assert describe_run(started).endswith(": not finished, no checkpoint yet")
+
+
 @pytest.mark.parametrize(
     "args, files, message",
     [

@@ -226,6 +226,10 @@ def describe_run(run_dir: Path) -> str:
     from rankrl.checkpoint import latest_checkpoint
 
     ckpt = latest_checkpoint(run_dir)
+    holder = lock_holder(run_dir)
+    if holder is not None:
+        since = f", its newest checkpoint after iteration {int(ckpt.name.split('-')[-1])}" if ckpt is not None else ""
+        return f"{what}: being trained now, by pid {holder}{since}"
     if ckpt is not None:
         return f"{what}: stopped, resumable from its checkpoint after iteration {int(ckpt.name.split('-')[-1])}"
     return f"{what}: not finished, no checkpoint yet"

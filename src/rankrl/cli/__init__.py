@@ -1,7 +1,7 @@
-"""The ``rankrl`` console script: preview, label, train, sweep, report, bench, study.
+"""The ``rankrl`` console script: preview, label, train, sweep, report, inspect, bench, study.
 
 Each command registers its own subparser: ``cli/preview.py``, ``cli/label.py``,
-``cli/train.py`` and ``cli/bench.py`` here; ``sweep``, ``report`` and ``study``
+``cli/train.py``, ``cli/inspect_run.py`` and ``cli/bench.py`` here; ``sweep``, ``report`` and ``study``
 in their packages' ``cli.py``.  This module only dispatches.
 """
 
@@ -31,6 +31,7 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"rankrl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     from rankrl.cli.bench import register_cli as register_bench
+    from rankrl.cli.inspect_run import register_cli as register_inspect
     from rankrl.cli.label import register_cli as register_label
     from rankrl.cli.preview import register_cli as register_preview
     from rankrl.cli.train import register_cli as register_train
@@ -43,6 +44,7 @@ def make_parser() -> argparse.ArgumentParser:
     register_train(sub)
     register_sweep(sub)
     register_report(sub)
+    register_inspect(sub)
     register_bench(sub)
     register_study(sub)
     return parser

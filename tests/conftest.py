@@ -31,3 +31,21 @@ def _torch_threads():
     torch.set_num_threads(1)
     torch.manual_seed(0)
     yield
+
+
+@pytest.fixture(scope="session")
+def finished_tiny_run(tmp_path_factory) -> tuple[Path, Path]:
+    """(a finished tiny PL run on Reach, its config file for --config); read-only: copy it to change it.
+
+    Four 100-step iterations, two of them warm-up, evaluated after iterations 2 and 4, with
+    a checkpoint after every one.  Shared by the tests that need a real finished run.
+    """
+    from loop_configs import SMALL_RUN, tiny_config
+    from rankrl.loop import train
+
+    root = tmp_path_factory.mktemp("finished")
+    cfg = tiny_config(**SMALL_RUN)
+    config_file = root / "tiny.json"
+    cfg.save(config_file)
+    train(cfg, root / "run")
+    return root / "run", config_file

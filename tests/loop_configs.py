@@ -32,6 +32,10 @@ TINY = {
 }
 
 
+SMALL_RUN = {"loop.total_steps": 400, "eval.every_iterations": 2, "log.checkpoint_every": 1, "log.video_every": 0}
+"""TINY cut to four iterations with a checkpoint after each (the ``finished_tiny_run`` fixture's run)."""
+
+
 def tiny_config(**overrides: Any) -> TrainConfig:
     """quickstart, shrunk to six 100-step iterations (two of warm-up); dotted overrides on top."""
     return apply_overrides(quickstart_preset(), {**TINY, **overrides})

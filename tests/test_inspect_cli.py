@@ -8,22 +8,16 @@ from pathlib import Path
 
 import pytest
 
-from loop_configs import tiny_config
 from rankrl.cli import main
-from rankrl.loop import train
 from rankrl.report.timeline import timeline
 from rankrl.rundir import RunLock, read_summary
 from rankrl.runlog import read_metrics
 
-SMALL = {"loop.total_steps": 400, "eval.every_iterations": 2, "log.checkpoint_every": 2, "log.video_every": 0}
 
-
-@pytest.fixture(scope="module")
-def run(tmp_path_factory) -> Path:
+@pytest.fixture
+def run(finished_tiny_run) -> Path:
     """A finished tiny PL run: two warm-up iterations, two of feedback, evaluations after iterations 2 and 4."""
-    out = tmp_path_factory.mktemp("inspect") / "run"
-    train(tiny_config(**SMALL), out)
-    return out
+    return finished_tiny_run[0]
 
 
 def inspect(capsys, *args: str) -> tuple[int, str, str]:

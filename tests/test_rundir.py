@@ -14,12 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from loop_configs import tiny_config
+from loop_configs import SMALL_RUN, tiny_config
 from rankrl.checkpoint import STATE_FILE, checkpoints
-from rankrl.loop import Trainer, train
+from rankrl.loop import Trainer
 from rankrl.rundir import RunDirError, RunLock, describe_run, prepare_fresh
-
-SMALL = {"loop.total_steps": 400, "eval.every_iterations": 2, "log.checkpoint_every": 1, "log.video_every": 0}
 
 
 def rankrl(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -38,20 +36,9 @@ def snapshot(directory: Path) -> dict[str, str]:
     }
 
 
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory) -> tuple[Path, Path]:
-    """(a finished tiny run, its config file for --config)."""
-    root = tmp_path_factory.mktemp("finished")
-    cfg = tiny_config(**SMALL)
-    config_file = root / "tiny.json"
-    cfg.save(config_file)
-    train(cfg, root / "run")
-    return root / "run", config_file
-
-
 @pytest.fixture
-def run_copy(finished, tmp_path) -> tuple[Path, Path]:
-    run, config_file = finished
+def run_copy(finished_tiny_run, tmp_path) -> tuple[Path, Path]:
+    run, config_file = finished_tiny_run
     shutil.copytree(run, tmp_path / "run")
     return tmp_path / "run", config_file
 
@@ -90,7 +77,7 @@ def test_resuming_a_finished_run_changes_nothing(run_copy, tmp_path):
 @pytest.fixture
 def stopped(tmp_path) -> Path:
     """An unfinished run with checkpoints after iterations 1, 2 and 3 (the two newest kept)."""
-    cfg = tiny_config(**SMALL)
+    cfg = tiny_config(**SMALL_RUN)
     trainer = Trainer(cfg, tmp_path / "run")
     try:
         for _ in range(3):
@@ -118,7 +105,7 @@ def test_resume_with_agreeing_options_continues(stopped, tmp_path):
 def test_a_fresh_train_on_a_stopped_run_points_at_resume(stopped, tmp_path):
     before = snapshot(stopped)
     cfg_file = tmp_path / "tiny.json"
-    tiny_config(**SMALL).save(cfg_file)
+    tiny_config(**SMALL_RUN).save(cfg_file)
     result = rankrl("train", "--config", str(cfg_file), "--out", "run", cwd=tmp_path)
     assert result.returncode == 2
     assert "holds an unfinished run" in result.stderr and "rankrl train --resume run" in result.stderr
@@ -141,7 +128,7 @@ def started(tmp_path) -> Path:
     """A run directory whose run stopped after its first log line, before any checkpoint."""
     run = tmp_path / "run"
     run.mkdir()
-    tiny_config(**SMALL).save(run / "config.json")
+    tiny_config(**SMALL_RUN).save(run / "config.json")
     (run / "metrics.jsonl").write_text('{"iteration": 0}\n')
     return run
 
@@ -189,8 +176,8 @@ def test_lock_holder_names_the_training_process_and_creates_nothing(tmp_path):
 
 def test_prepare_fresh_allows_the_same_run_stopped_before_any_checkpoint(started):
     run = started
-    assert prepare_fresh(run, tiny_config(**SMALL)) is None  # nothing resumable would be lost
-    other = tiny_config(**{**SMALL, "loop.k": 4})
+    assert prepare_fresh(run, tiny_config(**SMALL_RUN)) is None  # nothing resumable would be lost
+    other = tiny_config(**{**SMALL_RUN, "loop.k": 4})
     with pytest.raises(RunDirError, match=r"other settings \(loop.k: 3 -> 4\)"):
         prepare_fresh(run, other)
     assert "not finished, no checkpoint yet" in describe_run(run)

@@ -122,3 +122,13 @@ def test_the_end_of_run_report_says_how_training_went(tmp_path):
     assert training_success_text({**summary, "training_successes": 0, "first_training_success_step": None,
                                   "training_success_streak_from_step": None}) == "0 of 182 succeeded"
     assert training_success_text({**summary, "training_success_streak_from_step": None}).endswith("26,500 steps")
+    # a streak of one, the last trajectory: no "every one from" the run's last step
+    assert training_success_text({**summary, "env_steps": 100000, "training_success_streak_from_step": 100000.0}) == (
+        "72 of 182 succeeded, the first at 26,500 steps, and the last one"
+    )
+    assert training_success_text({**summary, "env_steps": 100000, "training_successes": 1,
+                                  "first_training_success_step": 100000.0,
+                                  "training_success_streak_from_step": 100000.0}) == (
+        "1 of 182 succeeded, the first at 100,000 steps"
+    )  # fmt: skip
+    assert training_success_text({**summary, "env_steps": 100000}).endswith("every one from 76,000")

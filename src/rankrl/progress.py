@@ -168,14 +168,21 @@ def sparkline(values: list[float], lo: float = 0.0, hi: float = 1.0) -> str:
 
 
 def training_success_text(summary: dict[str, Any]) -> str:
-    """E.g. "72 of 182 succeeded, the first at 26,500 steps, every one from 76,000"."""
+    """E.g. "72 of 182 succeeded, the first at 26,500 steps, every one from 76,000".
+
+    When the streak that ends training is the last trajectory alone (it starts at the
+    summary's ``env_steps``), that is said as "and the last one".
+    """
     n, succeeded = summary["training_trajectories"], summary.get("training_successes", 0)
     text = f"{succeeded} of {n} succeeded"
     first = summary.get("first_training_success_step")
     if first is not None:
         text += f", the first at {int(first):,} steps"
     streak = summary.get("training_success_streak_from_step")
-    if streak is not None:
+    last = summary.get("env_steps")
+    if streak is not None and last is not None and streak >= last:
+        text += ", and the last one" if succeeded > 1 else ""
+    elif streak is not None:
         text += f", every one from {int(streak):,}"
     return text
 

@@ -124,7 +124,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         console.print(timeline_table(rows, title=title))
     else:
         console.print("no evaluation yet")
-    trained = training_successes(lines) if lines else read_summary(run_dir)
+    trained = {**training_successes(lines), "env_steps": lines[-1].get("env_step")} if lines else read_summary(run_dir)
     if trained and trained.get("training_trajectories"):
         console.print(f"training trajectories after warm-up: {training_success_text(trained)}")
     if args.csv is not None:

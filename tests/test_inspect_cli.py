@@ -73,3 +73,10 @@ def test_a_path_without_a_run_is_a_clear_error(make, message, capsys, tmp_path):
     make(tmp_path / "x")
     code, _, err = inspect(capsys, tmp_path / "x")
     assert code == 2 and message in err and "Traceback" not in err
+
+
+def test_an_unwritable_csv_path_is_a_clear_error(run, capsys, tmp_path):
+    (tmp_path / "a-file").write_text("")
+    code, _, err = inspect(capsys, run, "--csv", tmp_path / "a-file" / "t.csv")
+    assert code == 2 and "--csv" in err and f"a file that can be written (File exists: {tmp_path / 'a-file'})" in err
+    assert "Traceback" not in err and (tmp_path / "a-file").read_text() == ""

@@ -10,6 +10,7 @@ import argparse
 from pathlib import Path
 from typing import Any, Callable, Optional
 
+from rankrl.errors import ConfigError
 from rankrl.report.timeline import (
     MOVED_PROGRESS,
     TimelineRow,
@@ -128,6 +129,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     if trained and trained.get("training_trajectories"):
         console.print(f"training trajectories after warm-up: {training_success_text(trained)}")
     if args.csv is not None:
-        write_timeline_csv(rows, args.csv)
+        try:
+            write_timeline_csv(rows, args.csv)
+        except OSError as err:
+            raise ConfigError("--csv", str(args.csv), f"a file that can be written ({err.strerror}: {err.filename})") from None
         console.print(f"wrote {args.csv}")
     return 0

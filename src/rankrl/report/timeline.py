@@ -37,7 +37,8 @@ class TimelineRow:
     abstained: Optional[int] = None
     ties: Optional[int] = None
     reward_kendall_tau: Optional[float] = None
-    """The learned reward against ground-truth progress on held-out frames, at its latest fit."""
+    """The learned reward against ground-truth progress on held-out frames, at the latest fit that
+    gave one (a fit whose held-out frames all show the same progress gives none)."""
     entropy: Optional[float] = None
     alpha: Optional[float] = None
     q: Optional[float] = None

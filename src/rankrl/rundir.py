@@ -226,12 +226,13 @@ def describe_run(run_dir: Path) -> str:
     from rankrl.checkpoint import latest_checkpoint
 
     ckpt = latest_checkpoint(run_dir)
+    after = int(ckpt.name.split("-")[-1]) if ckpt is not None else None  # ckpt-00040 -> 40
     holder = lock_holder(run_dir)
     if holder is not None:
-        since = f", its newest checkpoint after iteration {int(ckpt.name.split('-')[-1])}" if ckpt is not None else ""
+        since = f", its newest checkpoint after iteration {after}" if after is not None else ""
         return f"{what}: being trained now, by pid {holder}{since}"
-    if ckpt is not None:
-        return f"{what}: stopped, resumable from its checkpoint after iteration {int(ckpt.name.split('-')[-1])}"
+    if after is not None:
+        return f"{what}: stopped, resumable from its checkpoint after iteration {after}"
     return f"{what}: not finished, no checkpoint yet"
 
 

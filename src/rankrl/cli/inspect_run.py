@@ -106,20 +106,18 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         console = Console(width=160)
     console.print(describe_run(run_dir), soft_wrap=True)
     lines = read_metrics(run_dir)
-    learned = cfg.loop.method != "oracle"
     if lines:
-        rows = timeline(lines, learned_reward=learned)
-    else:
-        rows = eval_only_timeline(read_eval(run_dir)) if (run_dir / "eval.csv").exists() else []
-        console.print(f"[yellow]{run_dir} has no metrics.jsonl (published runs keep only config, eval and summary): "
-                      "evaluation columns only[/yellow]", soft_wrap=True)  # fmt: skip
-    if lines:
+        rows = timeline(lines, learned_reward=cfg.loop.method != "oracle")
         warm = warmup_summary(lines)
         if warm.trajectories:
             console.print(
                 f"warm-up: {warm.trajectories} trajectories, {warm.moved} moved the task's object past "
                 f"{MOVED_PROGRESS:.0%} progress (best final progress {warm.best_progress:.2f})"
             )
+    else:
+        rows = eval_only_timeline(read_eval(run_dir)) if (run_dir / "eval.csv").exists() else []
+        console.print(f"[yellow]{run_dir} has no metrics.jsonl (published runs keep only config, eval and summary): "
+                      "evaluation columns only[/yellow]", soft_wrap=True)  # fmt: skip
     if rows:
         title = f"evaluations every {cfg.eval.every_iterations} iterations, {cfg.eval.episodes} episodes each"
         console.print(timeline_table(rows, title=title))

@@ -20,8 +20,8 @@ grid:
   - {tasks: [drawer-open, door-close, button-press], methods: [{method: pl, k: [4]}], m: 4, seeds: [1], overrides: {reward.logit_scale: 10}}
   - {tasks: [drawer-open, door-close, button-press], methods: [oracle], seeds: [2]}
   - {tasks: [drawer-open, door-close, button-press], methods: [{method: pl, k: [4]}], m: 4, seeds: [2], overrides: {reward.logit_scale: 10}}
-  # a fourth Oracle seed where it and SB3 are closest to chance (docs/learning.md section 6)
-  - {tasks: [drawer-open], methods: [oracle], seeds: [3]}
+  # a fourth and fifth Oracle seed where it and SB3 are closest to chance (docs/learning.md section 6)
+  - {tasks: [drawer-open], methods: [oracle], seeds: [3, 4]}
 resources:
   num_cpus: 1
   num_gpus: 0

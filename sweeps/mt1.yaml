@@ -22,6 +22,8 @@ grid:
   - {tasks: [drawer-open, door-close, button-press], methods: [{method: pl, k: [4]}], m: 4, seeds: [2], overrides: {reward.logit_scale: 10}}
   # a fourth and fifth Oracle seed where it and SB3 are closest to chance (docs/learning.md section 6)
   - {tasks: [drawer-open], methods: [oracle], seeds: [3, 4]}
+  # a fourth Oracle seed on Door Close, where the preset's ratio to SB3 was 0.88x over three
+  - {tasks: [door-close], methods: [oracle], seeds: [3]}
 resources:
   num_cpus: 1
   num_gpus: 0

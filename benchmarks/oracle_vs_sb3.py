@@ -361,8 +361,9 @@ def main() -> None:
         if args.sb3_only:
             continue
         ours = [row for row in read_eval(run) if row["env_step"] <= cfg.loop.total_steps]
-        args.task, args.init_states, args.preset, args.steps = cfg.env.task, cfg.env.init_states, cfg.preset, cfg.loop.total_steps
-        results.append((cfg.loop.seed, ours, theirs, run_seconds(run), None if found is not None else t_theirs))
+        args.task, args.init_states, args.preset = cfg.env.task, cfg.env.init_states, cfg.preset
+        results.append((cfg.loop.seed, cfg.loop.total_steps, ours, theirs, run_seconds(run),
+                        None if found is not None else t_theirs))
     if args.sb3_only:
         return
     for seed in ([] if args.ours else args.seeds):
@@ -381,12 +382,14 @@ def main() -> None:
             t1 = time.perf_counter()
         theirs, _ = cached_sb3_curve(cfg, cache)
         t2 = time.perf_counter()
-        results.append((seed, ours, theirs, t1 - t0, t2 - t1))
+        results.append((seed, args.steps, ours, theirs, t1 - t0, t2 - t1))
 
-    print(f"\n{args.task} ({args.init_states} starts), {args.preset} sizes, {args.steps:,} steps")
+    lengths = sorted({steps for _, steps, *_ in results})  # --ours runs may differ in length
+    length = f"{lengths[0]:,} steps" if len(lengths) == 1 else f"{lengths[0]:,} to {lengths[-1]:,} steps (each run's own)"
+    print(f"\n{args.task} ({args.init_states} starts), {args.preset} sizes, {length}")
     print(f"{'seed':>4} {'step':>7}  {'rankrl any/end':>15}  {'SB3 any/end':>12}")
     ratios, ahead, behind = [], [], []
-    for seed, ours, theirs, t_ours, t_theirs in results:
+    for seed, steps, ours, theirs, t_ours, t_theirs in results:
         for a, b in zip(ours, theirs):
             print(f"{seed:>4} {int(a['env_step']):>7}  {a['success_rate']:>7.0%} /{a['success_rate_final']:>5.0%}"
                   f"  {b['success_rate']:>5.0%} /{b['success_rate_final']:>5.0%}")
@@ -399,26 +402,28 @@ def main() -> None:
             reached = f"first success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}"
             # where only one succeeded, a bound from the run's length is all one can say
             if s_ours is None and s_theirs is not None:
-                behind.append(args.steps / s_theirs)
+                behind.append((steps / s_theirs, steps))
             if s_ours is not None and s_theirs is None:
-                ahead.append(args.steps / s_ours)
+                ahead.append((steps / s_ours, steps))
         print(f"     seed {seed}: rankrl {_seconds(t_ours)}, SB3 {_seconds(t_theirs, 'read from the cache')}; {reached}")
     # one line per kind of seed: a ratio where both reached a level, bounds where only one succeeded
     if ratios:
         print(f"\nratio (SB3 steps / rankrl steps to the same success, mean over {len(ratios)} of "
               f"{len(results)} seeds): {np.mean(ratios):.2f}x")
     if ahead:
-        print(f"\nratio: above {min(ahead):.2f}x on {len(ahead)} seed(s): rankrl succeeded and SB3 never did in "
-              f"{args.steps:,} steps, so SB3 needs more than {min(ahead):.2f}x rankrl's steps to its first success "
+        bound, steps = min(ahead)
+        print(f"\nratio: above {bound:.2f}x on {len(ahead)} seed(s): rankrl succeeded and SB3 never did in "
+              f"{steps:,} steps, so SB3 needs more than {bound:.2f}x rankrl's steps to its first success "
               "(the lowest bound over those seeds)")
     if behind:
-        print(f"\nratio: below {1 / min(behind):.2f}x on {len(behind)} seed(s): SB3 succeeded and rankrl never did in "
-              f"{args.steps:,} steps, so rankrl needs more than {min(behind):.1f}x SB3's steps to its first success "
+        bound, steps = min(behind)
+        print(f"\nratio: below {1 / bound:.2f}x on {len(behind)} seed(s): SB3 succeeded and rankrl never did in "
+              f"{steps:,} steps, so rankrl needs more than {bound:.1f}x SB3's steps to its first success "
               "(the lowest bound over those seeds)")
     if not (ratios or ahead or behind):
         print("\nratio: undefined (neither succeeded)")
     if len(results) > 1:  # the lines above each cover some seeds; these cover them all
-        for line in seed_summary([(ours, theirs) for _, ours, theirs, _, _ in results]):
+        for line in seed_summary([(ours, theirs) for _, _, ours, theirs, _, _ in results]):
             print(line)
 
 

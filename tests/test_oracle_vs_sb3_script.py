@@ -190,6 +190,21 @@ def test_seeds_where_only_one_learner_succeeds_each_give_their_own_bound(tmp_pat
     assert "no paired t-test (the same difference on every seed)" in out  # every return here is 0
 
 
+def test_runs_of_different_lengths_are_each_compared_over_their_own(tmp_path, monkeypatch, capsys):
+    def sb3_never_succeeds(cfg, resume=None):
+        return curve(*[0.0] * (cfg.loop.total_steps // 100), every=100)
+
+    monkeypatch.setattr(bench, "sb3_curve", sb3_never_succeeds)
+    long = write_run(tmp_path / "seed0", successes=(0.0, 0.0, 0.2, 0.1, 0.0, 0.0))  # 600 steps
+    short = write_run(tmp_path / "seed1", successes=(0.0, 0.0, 0.5))
+    oracle_config(**{"loop.seed": 1, "loop.total_steps": 300}).save(short / "config.json")
+    run_main(monkeypatch, "--ours", str(long), str(short), "--no-cache")
+    out = capsys.readouterr().out
+    assert "300 to 600 steps (each run's own)" in out
+    # both first succeed at step 300: 600 / 300 = 2x on the long run, 300 / 300 = 1x on the short one
+    assert "ratio: above 1.00x on 2 seed(s): rankrl succeeded and SB3 never did in 300 steps" in out
+
+
 def with_returns(rows: list[dict[str, float]], *returns: float) -> list[dict[str, float]]:
     return [{**row, "mean_return": r} for row, r in zip(rows, returns)]
 

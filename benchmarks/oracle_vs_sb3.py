@@ -52,7 +52,7 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -288,6 +288,17 @@ def compare(ours: list[dict[str, float]], theirs: list[dict[str, float]]) -> tup
     return level, steps_to(ours, level), steps_to(theirs, level)
 
 
+class SeedResult(NamedTuple):
+    """One seed's comparison: both curves over ``steps`` steps, and each learner's seconds (None: unknown)."""
+
+    seed: int
+    steps: int
+    ours: list[dict[str, float]]
+    theirs: list[dict[str, float]]
+    t_ours: float | None
+    t_theirs: float | None
+
+
 def run_seconds(run: Path) -> float | None:
     """The training time a finished run's summary.json records (the sum of its phases), if any."""
     try:
@@ -336,7 +347,7 @@ def main() -> None:
         args.steps = 40_000
     torch.set_num_threads(1)
 
-    results = []
+    results: list[SeedResult] = []
     cap = args.steps
     for run in args.ours or []:
         if not (run / "config.json").is_file():
@@ -362,8 +373,8 @@ def main() -> None:
             continue
         ours = [row for row in read_eval(run) if row["env_step"] <= cfg.loop.total_steps]
         args.task, args.init_states, args.preset = cfg.env.task, cfg.env.init_states, cfg.preset
-        results.append((cfg.loop.seed, cfg.loop.total_steps, ours, theirs, run_seconds(run),
-                        None if found is not None else t_theirs))
+        results.append(SeedResult(cfg.loop.seed, cfg.loop.total_steps, ours, theirs, run_seconds(run),
+                                  None if found is not None else t_theirs))
     if args.sb3_only:
         return
     for seed in ([] if args.ours else args.seeds):
@@ -382,9 +393,9 @@ def main() -> None:
             t1 = time.perf_counter()
         theirs, _ = cached_sb3_curve(cfg, cache)
         t2 = time.perf_counter()
-        results.append((seed, args.steps, ours, theirs, t1 - t0, t2 - t1))
+        results.append(SeedResult(seed, args.steps, ours, theirs, t1 - t0, t2 - t1))
 
-    lengths = sorted({steps for _, steps, *_ in results})  # --ours runs may differ in length
+    lengths = sorted({r.steps for r in results})  # --ours runs may differ in length
     length = f"{lengths[0]:,} steps" if len(lengths) == 1 else f"{lengths[0]:,} to {lengths[-1]:,} steps (each run's own)"
     print(f"\n{args.task} ({args.init_states} starts), {args.preset} sizes, {length}")
     print(f"{'seed':>4} {'step':>7}  {'rankrl any/end':>15}  {'SB3 any/end':>12}")
@@ -423,7 +434,7 @@ def main() -> None:
     if not (ratios or ahead or behind):
         print("\nratio: undefined (neither succeeded)")
     if len(results) > 1:  # the lines above each cover some seeds; these cover them all
-        for line in seed_summary([(ours, theirs) for _, _, ours, theirs, _, _ in results]):
+        for line in seed_summary([(r.ours, r.theirs) for r in results]):
             print(line)
 
 

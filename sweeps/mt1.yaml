@@ -23,7 +23,6 @@ grid:
   # a fourth and fifth Oracle seed where it and SB3 are closest to chance (docs/learning.md section 6)
   - {tasks: [drawer-open], methods: [oracle], seeds: [3, 4]}
   # a fourth Oracle seed on Door Close, where the preset's ratio to SB3 was 0.88x over three
-  # (published to 50k, in results/mt1-50k: --out runs/mt1-50k --steps 50000)
   - {tasks: [door-close], methods: [oracle], seeds: [3]}
 resources:
   num_cpus: 1

@@ -422,14 +422,14 @@ def main() -> None:
         print(f"\nratio (SB3 steps / rankrl steps to the same success, mean over {len(ratios)} of "
               f"{len(results)} seeds): {np.mean(ratios):.2f}x")
     if ahead:
-        bound, steps = min(ahead)
+        bound, length = min(ahead)
         print(f"\nratio: above {bound:.2f}x on {len(ahead)} seed(s): rankrl succeeded and SB3 never did in "
-              f"{steps:,} steps, so SB3 needs more than {bound:.2f}x rankrl's steps to its first success "
+              f"{length:,} steps, so SB3 needs more than {bound:.2f}x rankrl's steps to its first success "
               "(the lowest bound over those seeds)")
     if behind:
-        bound, steps = min(behind)
+        bound, length = min(behind)
         print(f"\nratio: below {1 / bound:.2f}x on {len(behind)} seed(s): SB3 succeeded and rankrl never did in "
-              f"{steps:,} steps, so rankrl needs more than {bound:.1f}x SB3's steps to its first success "
+              f"{length:,} steps, so rankrl needs more than {bound:.1f}x SB3's steps to its first success "
               "(the lowest bound over those seeds)")
     if not (ratios or ahead or behind):
         print("\nratio: undefined (neither succeeded)")

@@ -186,3 +186,20 @@ def test_evaluating_more_often_does_not_change_training(tmp_path):
     assert weights[0].keys() == weights[1].keys()
     for name in weights[0]:
         assert torch.equal(weights[0][name], weights[1][name]), name
+
+
+def test_every_method_at_one_seed_evaluates_from_the_same_distinct_starts(tmp_path):
+    from rankrl.loop import EVAL_SEED_OFFSET
+
+    def eval_starts(method: str, seed: int) -> np.ndarray:
+        cfg = tiny_config(**{"loop.method": method, "loop.seed": seed, "env.init_states": "fixed"})
+        trainer = Trainer(cfg, tmp_path / f"{method}-{seed}")
+        try:
+            return np.array([trainer.eval_env.reset(seed=seed + EVAL_SEED_OFFSET + i)[0][4:7] for i in range(6)])
+        finally:
+            trainer.close()
+
+    oracle = eval_starts("oracle", 1)
+    assert np.array_equal(oracle, eval_starts("pl", 1))
+    assert len({tuple(row) for row in oracle.round(6)}) == 6  # fixed training start, varied evaluation
+    assert not np.allclose(oracle, eval_starts("oracle", 2))

@@ -29,6 +29,8 @@ TEACHER_KINDS = ("sim", "openai", "human")
 SAMPLINGS = ("uniform", "state-diverse", "disagreement", "entropy")
 ROBOT_VISIBILITY = ("transparent", "fingertips", "ghost", "visible")
 INIT_STATES = ("random", "mt1", "fixed")
+HAND_INITS = ("metaworld", "rl-vlm-f")
+EVAL_STARTS = ("varied", "training")
 REWARD_SCALES = ("bound", "none")
 UPDATE_SCHEDULES = ("iteration", "step")
 LOG_STD_SQUASHES = ("tanh", "clamp")
@@ -62,17 +64,22 @@ class EnvConfig:
     fingers drawn), ``ghost`` (partly visible) or ``visible``."""
     max_episode_steps: int = 500
     init_states: str = "random"
-    """Where each episode starts (Meta-World):
+    """Where each episode's object starts (Meta-World):
     ``random``: a fresh object position from the task's range at every reset (BPref, PEBBLE);
     ``mt1``: one of Meta-World's 50 positions, pre-drawn with the run's seed (its MT1 benchmark);
-    ``fixed``: one object position and hand start per task (RL-VLM-F's edited task files, see
-    docs/environments.md), overridable with ``start_position`` and ``hand_start``.
-    Evaluation uses the same mode.  CartPole has only ``random``."""
+    ``fixed``: one object position per task (RL-VLM-F's edited task files, see
+    docs/environments.md), overridable with ``start_position``.
+    Where evaluation episodes start is ``eval.starts``.  CartPole has only ``random``."""
+    hand_init: str = "metaworld"
+    """Where the hand starts (Meta-World), whatever ``init_states`` is: ``metaworld`` (Meta-World's
+    own start) or ``rl-vlm-f`` (RL-VLM-F's edited task files, which move it next to the object for
+    drawer-open, button-press and door-open; Meta-World's for every other task).  ``hand_start``
+    overrides both."""
     start_position: Optional[tuple[float, ...]] = None
     """``fixed`` only: Meta-World's reset vector (the object position, for some tasks followed by
     the goal), overriding the task's fixed start."""
     hand_start: Optional[tuple[float, float, float]] = None
-    """``fixed`` only: the hand's start (x, y, z), overriding the task's fixed start."""
+    """The hand's start (x, y, z), overriding ``hand_init``."""
     fast_render: bool = True
     """No shadows, reflections, skybox or multisampling (about 8x faster on CPU)."""
 
@@ -258,8 +265,19 @@ class LoopConfig:
 
 @dataclass
 class EvalConfig:
+    """How the deterministic policy is evaluated."""
+
     every_iterations: int = 20
+    """Evaluate after every this many iterations, and after the last (paper: every 10,000 steps)."""
     episodes: int = 20
+    """Episodes per evaluation (paper: 20)."""
+    starts: str = "varied"
+    """Where the evaluation episodes start.  ``varied``: episode i of every evaluation starts from
+    the i-th of ``episodes`` object positions drawn from the task's Meta-World range with the
+    run's seed, so the starts are distinct, the same at every evaluation and for every method at
+    that seed; the hand starts as in training.  ``training``: from the training start mode; with
+    ``env.init_states = fixed`` every episode then starts from the one fixed start, and a
+    deterministic policy repeats one trajectory (a rate of 0 or 100 %)."""
 
 
 @dataclass
@@ -300,11 +318,39 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
-        return _from_dict(cls, data, "")
+        return _from_dict(cls, _upgrade(data), "")
 
     @classmethod
     def load(cls, path: str | Path) -> "TrainConfig":
         return cls.from_dict(json.loads(Path(path).read_text()))
+
+
+def _upgrade(data: dict[str, Any]) -> dict[str, Any]:
+    """A ``config.json`` written before a field existed, in today's terms, meaning what it meant then.
+
+    Before ``env.hand_init``, ``init_states = fixed`` also moved the hand to RL-VLM-F's start.
+    Before ``eval.starts``, evaluation started from the training start mode.
+    """
+    data = copy.deepcopy(data)
+    env, evaluation = data.get("env"), data.get("eval")
+    if _saved_without(env, "hand_init", _ENV_FIELDS_BEFORE_HAND_INIT):
+        env["hand_init"] = "rl-vlm-f" if env["init_states"] == "fixed" else "metaworld"
+    if _saved_without(evaluation, "starts", ("every_iterations", "episodes")):
+        evaluation["starts"] = "training"
+    return data
+
+
+_ENV_FIELDS_BEFORE_HAND_INIT = (
+    "task", "image_size", "camera", "rotation", "robot", "max_episode_steps", "init_states", "start_position",
+    "hand_start", "fast_render",
+)
+
+
+def _saved_without(section: Any, new_field: str, saved_fields: tuple[str, ...]) -> bool:
+    """Whether ``section`` was saved before ``new_field`` existed: it holds every field a saved
+    section held then (``saved_fields``), and not ``new_field``.  A hand-written partial section
+    is not upgraded: its missing fields take today's defaults."""
+    return isinstance(section, dict) and new_field not in section and set(saved_fields) <= set(section)
 
 
 def _from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
@@ -346,7 +392,7 @@ def paper_preset() -> TrainConfig:
     its Button Press prompt ranks by the "white-and-cyan fingertips", so its frames
     showed them: ``env.robot = "fingertips"``.  See docs/learning.md.
     """
-    return TrainConfig(preset="paper", env=EnvConfig(init_states="fixed", robot="fingertips"))
+    return TrainConfig(preset="paper", env=EnvConfig(init_states="fixed", hand_init="rl-vlm-f", robot="fingertips"))
 
 
 def quickstart_preset() -> TrainConfig:
@@ -418,12 +464,15 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _choice("env.init_states", e.init_states, INIT_STATES)
     if e.task == "cartpole" and e.init_states != "random":
         raise ConfigError("env.init_states", e.init_states, "'random' for cartpole (mt1 and fixed are Meta-World modes)")
+    _choice("env.hand_init", e.hand_init, HAND_INITS)
     for name, length in (("start_position", None), ("hand_start", 3)):
         value = getattr(e, name)
         if value is None:
             continue
-        if e.init_states != "fixed":
+        if name == "start_position" and e.init_states != "fixed":
             raise ConfigError(f"env.{name}", value, "None unless env.init_states is 'fixed'")
+        if e.task == "cartpole":
+            raise ConfigError(f"env.{name}", value, "None for cartpole (a Meta-World setting)")
         ok = isinstance(value, (tuple, list)) and len(value) > 0 and all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
         )
@@ -530,6 +579,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
 
     _at_least("eval.every_iterations", cfg.eval.every_iterations, 1)
     _at_least("eval.episodes", cfg.eval.episodes, 1)
+    _choice("eval.starts", cfg.eval.starts, EVAL_STARTS)
     _at_least("log.checkpoint_every", cfg.log.checkpoint_every, 1)
     _at_least("log.video_every", cfg.log.video_every, 0)
     _at_least("log.video_stride", cfg.log.video_stride, 1)

@@ -6,18 +6,36 @@ flag is reached at any step (Meta-World's own convention), and in
 are recorded; ``success_rate`` is the primary number, as in the paper.
 
 Every evaluation uses the same episode seeds (``eval_seed + i``), so the
-curves compare policies on the same initial states.
+curves compare policies on the same initial states.  Where those states come
+from is ``eval.starts`` (:func:`evaluation_env_config`): by default, distinct
+object positions drawn from the task's range, whatever the training start mode.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional
 
 import numpy as np
 
+from rankrl.config import EnvConfig
+
 Policy = Callable[[np.ndarray], np.ndarray]
+
+
+def evaluation_env_config(env: EnvConfig, starts: str) -> EnvConfig:
+    """The environment settings of a run's evaluation episodes (``eval.starts``).
+
+    ``varied``: the training settings with a fresh object position from the task's range at
+    every reset (``init_states = "random"``); episode ``i`` resets with seed ``eval_seed + i``, so
+    the starts are distinct and the same at every evaluation.  The hand starts as in training.
+    ``training``: the training settings unchanged.
+    """
+    if starts == "training":
+        return env
+    return dataclasses.replace(env, init_states="random", start_position=None)
 
 
 @dataclass

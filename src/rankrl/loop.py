@@ -39,7 +39,7 @@ from rankrl.config import TrainConfig, validate
 from rankrl.devices import resolve_device
 from rankrl.envs import make_env
 from rankrl.envs.tasks import prompt_cue
-from rankrl.evaluation import EvalResult, evaluate, write_video
+from rankrl.evaluation import EvalResult, evaluate, evaluation_env_config, write_video
 from rankrl.methods import method_spec
 from rankrl.progress import TrainProgress
 from rankrl.provenance import extend_history, provenance
@@ -118,8 +118,10 @@ class Trainer:
         self.rng = np.random.default_rng(self.seed)
 
         self.env = make_env(cfg.env.task, self.seed, cfg.env)
-        # One mt1 position pool for training and evaluation: the run's seed draws it.
-        self.eval_env = make_env(cfg.env.task, self.seed + EVAL_SEED_OFFSET, cfg.env, pool_seed=self.seed)
+        # Evaluation starts per eval.starts; under "training" with mt1, the run's seed draws the one pool both share.
+        self.eval_env = make_env(
+            cfg.env.task, self.seed + EVAL_SEED_OFFSET, evaluation_env_config(cfg.env, cfg.eval.starts), pool_seed=self.seed
+        )
         obs_dim = int(np.prod(self.env.observation_space.shape))
         act_dim = int(np.prod(self.env.action_space.shape))
         self.uses_teacher = feedback.uses_teacher(self.method)

@@ -301,8 +301,8 @@ def _starts(env, seeds):
     return np.array(out)
 
 
-def test_fixed_start_pins_the_object_and_moves_the_hand():
-    env = make_env("drawer-open", 0, _cfg("drawer-open", init_states="fixed"))
+def test_fixed_start_pins_the_object_and_rl_vlm_f_moves_the_hand():
+    env = make_env("drawer-open", 0, _cfg("drawer-open", init_states="fixed", hand_init="rl-vlm-f"))
     try:
         starts = _starts(env, range(5))
         assert np.ptp(starts, axis=0).max() < 1e-6  # every episode starts the same
@@ -319,6 +319,46 @@ def test_fixed_start_pins_the_object_and_moves_the_hand():
         assert np.abs(start[:3] - [0.0, 0.6, 0.2]).max() < 0.01
     finally:
         moved.close()
+
+
+def test_the_hand_start_is_its_own_setting_in_every_start_mode():
+    for mode in ("random", "mt1", "fixed"):
+        metaworld_hand = make_env("drawer-open", 0, _cfg("drawer-open", init_states=mode))
+        rl_vlm_f_hand = make_env("drawer-open", 0, _cfg("drawer-open", init_states=mode, hand_init="rl-vlm-f"))
+        given = make_env("drawer-open", 0, _cfg("drawer-open", init_states=mode, hand_start=(0.05, 0.6, 0.2)))
+        try:
+            assert np.abs(_starts(metaworld_hand, [0])[0, :3] - [0.0, 0.6, 0.2]).max() < 0.01  # Meta-World's
+            rl_vlm_f = _starts(rl_vlm_f_hand, range(3))
+            assert np.abs(rl_vlm_f[:, :3] - [0.0, 0.75, 0.15]).max() < 0.01
+            assert np.abs(_starts(given, [0])[0, :3] - [0.05, 0.6, 0.2]).max() < 0.01
+            if mode != "fixed":
+                assert np.ptp(rl_vlm_f[:, 3]) > 0.01  # the drawer still moves between episodes
+        finally:
+            for env in (metaworld_hand, rl_vlm_f_hand, given):
+                env.close()
+    # Door Close has no RL-VLM-F hand: Meta-World's stays.
+    door = make_env("door-close", 0, _cfg("door-close", hand_init="rl-vlm-f"))
+    try:
+        assert door.hand is None
+    finally:
+        door.close()
+
+
+def test_configs_saved_before_hand_init_and_eval_starts_keep_their_meaning():
+    from rankrl.config import TrainConfig, validate
+
+    saved = TrainConfig(env=EnvConfig(init_states="fixed")).to_dict()
+    del saved["env"]["hand_init"], saved["eval"]["starts"]
+    old = TrainConfig.from_dict(saved)
+    assert old.env.hand_init == "rl-vlm-f" and old.eval.starts == "training"  # what fixed meant then
+    saved["env"]["init_states"] = "mt1"
+    assert TrainConfig.from_dict(saved).env.hand_init == "metaworld"
+    partial = TrainConfig.from_dict({"env": {"init_states": "fixed"}, "eval": {"episodes": 5}})
+    assert partial.env.hand_init == "metaworld" and partial.eval.starts == "varied"  # today's defaults
+    with pytest.raises(ConfigError, match="env.hand_init.*metaworld.*rl-vlm-f"):
+        validate(TrainConfig(env=EnvConfig(hand_init="near")))
+    with pytest.raises(ConfigError, match="eval.starts.*varied.*training"):
+        validate(TrainConfig.from_dict({"eval": {"starts": "fixed"}}))
 
 
 def test_random_starts_differ_between_episodes():
@@ -364,6 +404,8 @@ def test_bad_initial_state_settings_are_rejected_with_the_choices():
         validate(TrainConfig(env=EnvConfig(start_position=(0.0, 0.9, 0.0))))
     with pytest.raises(ConfigError, match="env.hand_start.*3 numbers"):
         validate(TrainConfig(env=EnvConfig(init_states="fixed", hand_start=(0.0, 0.6))))
+    with pytest.raises(ConfigError, match="env.hand_start.*cartpole"):
+        validate(TrainConfig(env=EnvConfig(task="cartpole", hand_start=(0.0, 0.6, 0.2))))
     with pytest.raises(ConfigError, match="env.init_states.*cartpole"):
         validate(TrainConfig(env=EnvConfig(task="cartpole", init_states="fixed")))
     with pytest.raises(ConfigError, match="env.start_position.*3 numbers for drawer-open"):

@@ -94,9 +94,9 @@ def mt1_positions(task: str, seed: int) -> np.ndarray:
     return _MT1_POOLS[key]
 
 
-def fixed_start(task: str, env: Any, position: Optional[tuple] = None, hand: Optional[tuple] = None) -> FixedStart:
-    """The fixed start of ``task``: its :data:`FIXED_STARTS` entry (or the middle of the task's
-    randomisation range and Meta-World's hand start), with ``position``/``hand`` overriding.
+def fixed_position(task: str, env: Any, position: Optional[tuple] = None) -> tuple[float, ...]:
+    """The fixed object position of ``task`` (Meta-World's reset vector): its :data:`FIXED_STARTS`
+    entry, or the middle of the task's randomisation range, with ``position`` overriding.
 
     Raises:
         ConfigError: ``position`` does not have the length of the task's reset vector.
@@ -104,15 +104,26 @@ def fixed_start(task: str, env: Any, position: Optional[tuple] = None, hand: Opt
     from rankrl.errors import ConfigError
 
     space = env._random_reset_space
-    default = FIXED_STARTS.get(_short_name(task)) or FixedStart(tuple(float(v) for v in (space.low + space.high) / 2))
-    position = tuple(position) if position is not None else default.position
+    entry = FIXED_STARTS.get(_short_name(task))
+    default = entry.position if entry is not None else tuple(float(v) for v in (space.low + space.high) / 2)
+    position = tuple(position) if position is not None else default
     if len(position) != space.low.size:
         raise ConfigError(
             "env.start_position", position,
             f"{space.low.size} numbers for {_short_name(task)} (its reset range is {space.low.tolist()} to {space.high.tolist()})",
         )
-    hand = tuple(hand) if hand is not None else default.hand
-    return FixedStart(tuple(float(v) for v in position), None if hand is None else tuple(float(v) for v in hand))
+    return tuple(float(v) for v in position)
+
+
+def hand_start(task: str, hand_init: str, hand: Optional[tuple] = None) -> Optional[tuple[float, float, float]]:
+    """Where the hand of ``task`` starts: ``hand`` if given, else RL-VLM-F's start for ``hand_init =
+    "rl-vlm-f"`` where its task file has one; None keeps Meta-World's own start."""
+    if hand is not None:
+        return tuple(float(v) for v in hand)  # type: ignore[return-value]
+    entry = FIXED_STARTS.get(_short_name(task))
+    if hand_init == "rl-vlm-f" and entry is not None and entry.hand is not None:
+        return entry.hand
+    return None
 
 
 class MetaWorldEnv(RankEnv):
@@ -177,13 +188,15 @@ class MetaWorldEnv(RankEnv):
         )
         self.init_states = cfg.init_states
         self._pool: Optional[np.ndarray] = None
+        self.hand = hand_start(self.task, cfg.hand_init, cfg.hand_start)
+        """The hand's start (x, y, z), or None for Meta-World's own."""
+        if self.hand is not None:
+            env.hand_init_pos = np.asarray(self.hand, dtype=np.float32)
         self.start: Optional[FixedStart] = None
         if cfg.init_states == "fixed":
-            self.start = fixed_start(self.task, env, cfg.start_position, cfg.hand_start)
+            self.start = FixedStart(fixed_position(self.task, env, cfg.start_position), self.hand)
             env._freeze_rand_vec = True
             env._last_rand_vec = np.asarray(self.start.position, dtype=np.float64)
-            if self.start.hand is not None:
-                env.hand_init_pos = np.asarray(self.start.hand, dtype=np.float32)
         elif cfg.init_states == "mt1":
             self._pool = mt1_positions(self.task, seed if pool_seed is None else pool_seed)
             env._freeze_rand_vec = True

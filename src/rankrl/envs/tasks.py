@@ -105,8 +105,10 @@ class FixedStart:
 
 
 # RL-VLM-F's edited Meta-World task files pin the object and move the hand next to it
-# (docs/environments.md, "Initial states").  Door Close has no edited file there; it
-# takes Door Open's pinned door and Meta-World's own hand start.
+# (docs/environments.md, "Initial states"); the hand is used under env.hand_init = "rl-vlm-f",
+# the object under env.init_states = "fixed".  RL-VLM-F does not pin Door Close: its door is
+# drawn at every reset.  Door Close's fixed door is rankrl's own choice, the low corner of
+# Meta-World's range (Door Open's pinned door), with Meta-World's hand start.
 FIXED_STARTS: dict[str, FixedStart] = {
     "drawer-open": FixedStart((0.0, 0.9, 0.0), (0.0, 0.75, 0.15)),
     "button-press": FixedStart((0.0, 0.875, 0.115), (-0.025, 0.57, 0.2)),

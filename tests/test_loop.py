@@ -203,3 +203,49 @@ def test_every_method_at_one_seed_evaluates_from_the_same_distinct_starts(tmp_pa
     assert np.array_equal(oracle, eval_starts("pl", 1))
     assert len({tuple(row) for row in oracle.round(6)}) == 6  # fixed training start, varied evaluation
     assert not np.allclose(oracle, eval_starts("oracle", 2))
+
+
+def _numbers(run_dir):
+    """Every logged number but the wall-clock ones."""
+    out = []
+    for line in _lines(run_dir):
+        line = {k: v for k, v in line.items() if k not in ("timings", "wall_seconds")}
+        if "reward" in line:
+            line["reward"] = {k: v for k, v in line["reward"].items() if "seconds" not in k}
+        if "teacher" in line:
+            line["teacher"] = {k: v for k, v in line["teacher"].items() if "latency" not in k}
+        out.append(line)
+    return out
+
+
+def test_async_feedback_adds_each_iterations_labels_to_the_next_fit(tmp_path):
+    cfg = tiny_config(**{"loop.async_feedback": True})
+    summary = train(cfg, tmp_path / "async")
+    rounds = [line["feedback"] for line in _lines(tmp_path / "async") if line["phase"] == "feedback"]
+    # 4 feedback iterations, M = 2: the first waits for its own answers, each later one stores the
+    # previous one's, and the last draws none (no fit could use them)
+    assert [r["queries"] for r in rounds] == [2, 0, 2, 2]
+    assert [r.get("queries_issued") for r in rounds] == [None, 2, 2, 0]
+    assert summary["teacher"]["queries"] == 6
+    # a slow teacher changes when answers arrive, never which labels reach which fit
+    slow = train(tiny_config(**{"loop.async_feedback": True, "teacher.latency_s": 0.3}), tmp_path / "slow")
+    assert _numbers(tmp_path / "slow") == _numbers(tmp_path / "async")
+    assert slow["final_mean_return"] == summary["final_mean_return"]
+
+
+def test_async_feedback_resumes_with_the_answers_it_was_waiting_for(tmp_path):
+    cfg = tiny_config(**{"loop.async_feedback": True, "log.checkpoint_every": 2})
+    train(cfg, tmp_path / "whole")
+    # stop after the checkpoint of iteration 3, the second feedback iteration: its queries are
+    # answered (the checkpoint waited for them), not yet stored
+    partial = Trainer(cfg, tmp_path / "cut")
+    try:
+        for _ in range(4):
+            partial.step_iteration()
+        assert partial._pending is not None and partial._pending.iteration == 3
+    finally:
+        partial.close()
+    resumed = Trainer(cfg, tmp_path / "cut", resume=True)
+    assert resumed._pending is not None and resumed._pending.results is not None
+    resumed.run(progress_bar=False)
+    assert _numbers(tmp_path / "cut") == _numbers(tmp_path / "whole")

@@ -26,9 +26,10 @@ KEY_ENV = "RANKRL_RESUME_TEST_KEY"
 ITERATIONS = 8
 
 
-def _config(server: FakeVLMServer, tmp_path: Path) -> Path:
+def _config(server: FakeVLMServer, tmp_path: Path, async_feedback: bool = False) -> Path:
     cfg = tiny_config(
         **{
+            "loop.async_feedback": async_feedback,
             "loop.total_steps": ITERATIONS * 100,
             "teacher.kind": "openai",
             "teacher.base_url": server.base_url,
@@ -74,9 +75,10 @@ def _comparable(line: dict) -> dict:
 
 
 @pytest.mark.slow
-def test_sigkilled_run_resumes_exactly_without_paying_twice(tmp_path):
+@pytest.mark.parametrize("async_feedback", [False, True], ids=["sync", "async"])
+def test_sigkilled_run_resumes_exactly_without_paying_twice(tmp_path, async_feedback):
     with FakeVLMServer() as server:
-        config = _config(server, tmp_path)
+        config = _config(server, tmp_path, async_feedback)
 
         reference = _train("--config", str(config), "--out", str(tmp_path / "ref"))
         out, _ = reference.communicate(timeout=600)
@@ -110,10 +112,14 @@ def test_sigkilled_run_resumes_exactly_without_paying_twice(tmp_path):
     ref = json.loads((tmp_path / "ref" / "summary.json").read_text())
     res = json.loads((run_dir / "summary.json").read_text())
     # no label lost, no query paid twice
-    assert res["labels"] == ref["labels"] == (ITERATIONS - 2) * 2
+    # async: the last feedback iteration draws no queries (no fit could use their labels)
+    feedback_iterations = ITERATIONS - 2 - int(async_feedback)
+    assert res["labels"] == ref["labels"] == feedback_iterations * 2
     assert res["training_trajectories"] == ref["training_trajectories"] == ITERATIONS - 2  # nothing lost from the log
     assert paid_total == paid_uninterrupted
-    assert res["teacher_requests"] == ref["teacher_requests"] == paid_uninterrupted
+    assert res["teacher_requests"] == ref["teacher_requests"]
+    # a query asked twice in one run (identical frames) is paid once, its usage booked twice
+    assert ref["teacher_requests"] - paid_uninterrupted == ref["teacher"]["cached_queries"]
     # the resumed run is the uninterrupted run
     for key in ("final_success_rate", "final_mean_return", "final_mean_progress", "env_steps", "reward_kendall_tau",
                 "label_kendall_tau", "training_trajectories", "training_successes", "first_training_success_step"):

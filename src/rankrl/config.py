@@ -184,6 +184,9 @@ class TeacherConfig:
     """Address the labelling page binds to: loopback by default; ``0.0.0.0`` exposes it to the network."""
     port: int = 0
     """Port of the labelling page; 0 picks a free one (the URL is printed when the server starts)."""
+    latency_s: float = 0.0
+    """Simulated teacher only: seconds each batch of answers takes, standing in for a VLM's
+    latency (benchmarks and tests of ``loop.async_feedback``)."""
     label_timeout_s: Optional[float] = 1800.0
     """Seconds the loop waits for the person's labels per feedback iteration; the queries still open
     then abstain (reason ``timeout``) and training goes on.  None waits as long as it takes."""
@@ -260,6 +263,10 @@ class LoopConfig:
     ``sac.updates_per_step`` updates after every environment step, as Stable-Baselines3 and most
     SAC code do (``train_freq = 1``), so the policy changes within an episode.  The Oracle only:
     a learned reward is relabelled once per iteration, so new transitions have none before then."""
+    async_feedback: bool = False
+    """Answer each feedback iteration's queries in the background while SAC trains, and add their
+    labels to the next iteration's reward fit (instead of waiting for the teacher before the
+    fit).  For slow teachers (a VLM: 5-20 s per query).  See docs/choices.md, "Asynchronous feedback"."""
     seed: int = 0
 
 
@@ -487,6 +494,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     if t.beta is not None:
         _at_least("teacher.beta", t.beta, 0, integer=False)
     _fraction("teacher.mistake_prob", t.mistake_prob, open_right=False)
+    _at_least("teacher.latency_s", t.latency_s, 0, integer=False)
     _choice("teacher.ties", t.ties, TIE_MODES)
     for name in ("skip_threshold", "equal_threshold"):
         value = getattr(t, name)

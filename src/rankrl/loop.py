@@ -20,11 +20,14 @@ iterations; see :mod:`rankrl.checkpoint`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 import time
 from collections import defaultdict
+from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Optional
 
@@ -49,7 +52,7 @@ from rankrl.rl.sac import SAC
 from rankrl.runlog import RunLog, read_metrics, training_successes
 from rankrl.task_names import short_name
 from rankrl.teachers import make_teacher
-from rankrl.teachers.base import summarize
+from rankrl.teachers.base import Query, TeacherResult, summarize
 
 PHASES = ("env", "render", "teacher", "reward_train", "relabel", "sac", "eval", "checkpoint")
 EVAL_SEED_OFFSET = 1_000_003
@@ -83,6 +86,34 @@ class PhaseTimer:
         out = {p: round(self.current.get(p, 0.0), 4) for p in PHASES}
         self.current = defaultdict(float)
         return out
+
+
+@dataclass
+class PendingFeedback:
+    """Queries handed to the teacher, what the reward model will read for their frames (taken when
+    they were drawn: the buffer may overwrite the frames before the answers come), the iteration
+    that drew them and, once known, the answers."""
+
+    queries: list[Query]
+    inputs: dict[int, Any]
+    iteration: int
+    results: Optional[list[TeacherResult]] = None
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "queries": [dataclasses.asdict(q) for q in self.queries],
+            "inputs": self.inputs,
+            "iteration": self.iteration,
+            "results": None if self.results is None else [r.to_dict() for r in self.results],
+        }
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> "PendingFeedback":
+        results = state["results"]
+        return cls(
+            [Query(**q) for q in state["queries"]], dict(state["inputs"]), int(state["iteration"]),
+            None if results is None else [TeacherResult(**r) for r in results],
+        )
 
 
 class Trainer:
@@ -164,6 +195,10 @@ class Trainer:
         self.reward_metrics: dict[str, Any] = {}
         self.reward_fitted = False
         self.budget_notice_logged = False
+        self._pending: Optional[PendingFeedback] = None
+        """loop.async_feedback: queries being answered in the background, stored next iteration."""
+        self._pending_future: Optional[Future] = None
+        self._executor: Optional[ThreadPoolExecutor] = None
 
         start_iteration = None
         self.provenance: list[dict[str, Any]] = []
@@ -275,10 +310,24 @@ class Trainer:
         return self.reward_model.member_scores(self._reward_inputs(np.asarray(slots)))
 
     def feedback_round(self) -> dict[str, Any]:
-        """Algorithms 2-3: M queries, the teacher's answers, the dataset update."""
-        cfg = self.cfg.loop
-        if self.teacher.budget_exhausted:
+        """Algorithms 2-3: M queries, the teacher's answers, the dataset update.
+
+        With ``loop.async_feedback`` the queries drawn now are answered in the background while
+        this iteration trains, and the labels stored now are the previous iteration's
+        (:meth:`_feedback_async`).
+        """
+        if self.teacher.budget_exhausted and self._pending is None:
             return {"queries": 0, "budget_exhausted": True}
+        queries = self._draw_queries() if not self.teacher.budget_exhausted else []
+        if self.cfg.loop.async_feedback:
+            return self._feedback_async(queries)
+        with self.timer("teacher"):
+            results = self.teacher.answer(queries)
+        return self._store_answers(PendingFeedback(queries, self._captured_inputs(queries), self.iteration), results)
+
+    def _draw_queries(self) -> list[Query]:
+        """The iteration's M queries of K (or 2) distinct buffer frames (Algorithm 2, line 1)."""
+        cfg = self.cfg.loop
         n = feedback.group_size(self.method, cfg.k)
         valid = self.buffer.valid_slots()
         slot_groups = feedback.sample_queries(
@@ -296,7 +345,7 @@ class Trainer:
         cues = None
         if self.cue is not None:
             cues = self.cue(self.buffer.states(slot_groups.reshape(-1))).reshape(slot_groups.shape)
-        queries = feedback.build_queries(
+        return feedback.build_queries(
             self.method,
             uid_groups,
             self._query_jpegs,
@@ -305,15 +354,67 @@ class Trainer:
             self.iteration,
             cues,
         )
-        with self.timer("teacher"):
-            results = self.teacher.answer(queries)
+
+    def _captured_inputs(self, queries: list[Query]) -> dict[int, Any]:
+        """What the reward model will read for each queried frame, taken from the buffer now."""
+        uids = sorted({u for q in queries for u in q.uids})
+        if not uids:
+            return {}
+        return dict(zip(uids, self._inputs(uids)))
+
+    def _feedback_async(self, queries: list[Query]) -> dict[str, Any]:
+        """``loop.async_feedback``: store the labels of the queries drawn one iteration ago, then
+        hand this iteration's queries to the teacher on a background thread.
+
+        The first feedback iteration waits for its own labels, since there is no reward to train
+        on without them; the last one draws no queries, whose labels no fit could use.  Which
+        labels reach which fit does not depend on the teacher's speed, so a run is as
+        deterministic as a synchronous one.
+        """
+        stats: dict[str, Any] = {}
+        last = self.iteration + 1 == self.n_iterations
+        if last:
+            queries = []
+        if self._pending is None and len(self.dataset) == 0 and queries:  # the first feedback iteration
+            with self.timer("teacher"):
+                results = self.teacher.answer(queries)
+            return self._store_answers(PendingFeedback(queries, self._captured_inputs(queries), self.iteration), results)
+        if self._pending is not None:
+            stats = self._store_answers(self._pending, self._await_pending())
+        self._pending = None
+        if queries:
+            self._pending = PendingFeedback(queries, self._captured_inputs(queries), self.iteration)
+            self._pending_future = self._teacher_thread().submit(self.teacher.answer, queries)
+        stats.setdefault("queries", 0)
+        stats["queries_issued"] = len(queries)
+        return stats
+
+    def _teacher_thread(self) -> ThreadPoolExecutor:
+        if self._executor is None:
+            self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rankrl-teacher")
+        return self._executor
+
+    def _await_pending(self) -> list[TeacherResult]:
+        """The answers to the pending queries, waiting for them if need be (timed as ``teacher``)."""
+        assert self._pending is not None
+        if self._pending.results is None:
+            with self.timer("teacher"):
+                self._pending.results = self._pending_future.result()
+            self._pending_future = None
+        return self._pending.results
+
+    def _store_answers(self, pending: PendingFeedback, results: list[TeacherResult]) -> dict[str, Any]:
+        """Add the usable answers to the dataset (Algorithm 3) and report the round."""
         stats = feedback.store_labels(
-            self.method, queries, results, self.dataset, self._inputs, self.iteration, self.cfg.teacher.kind
+            self.method, pending.queries, results, self.dataset,
+            lambda uids: [pending.inputs[u] for u in uids] if self.cfg.reward.input == "image"
+            else np.stack([pending.inputs[u] for u in uids]),
+            pending.iteration, self.cfg.teacher.kind,
         )
         batch = summarize(results)
         audit = {k: batch[f"label_{k}"] for k in ("kendall_tau", "pairwise_accuracy", "top1_accuracy")}
         return {
-            "queries": len(queries),
+            "queries": len(pending.queries),
             "labels_stored": stats.stored,
             "discarded": stats.discarded,
             "abstained": stats.abstained,
@@ -449,8 +550,11 @@ class Trainer:
             "extensions": self.extensions,
         }
         if self.uses_teacher:
+            if self._pending is not None:
+                self._await_pending()  # the teacher's state is complete only once its answers are in
             state["reward_model"] = self.reward_model.state_dict()
             state["teacher"] = self.teacher.state_dict()
+            state["pending_feedback"] = None if self._pending is None else self._pending.state_dict()
         return state
 
     def _restore(self, ckpt: Path) -> None:
@@ -495,6 +599,8 @@ class Trainer:
             self.reward_model.load_state_dict(state["reward_model"])
             self.teacher.load_state_dict(state["teacher"])
             self.dataset = PreferenceDataset().load(ckpt / "dataset")
+            pending = state.get("pending_feedback")  # absent before loop.async_feedback existed
+            self._pending = None if pending is None else PendingFeedback.from_state_dict(pending)
 
     def save(self) -> None:
         """Write a checkpoint of the current iteration (see :mod:`rankrl.checkpoint`)."""
@@ -622,6 +728,9 @@ class Trainer:
     def close(self) -> None:
         """Close the run log, the teacher and the environments (:meth:`run` does it at the end)."""
         self.log.close()
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
         if self.teacher is not None:
             self.teacher.close()
         self.env.close()

@@ -116,6 +116,8 @@ class SimulatedTeacher(Teacher):
         return self._exhausted
 
     def _answer(self, queries: list[Query]) -> list[TeacherResult]:
+        if self.config.latency_s > 0 and queries:
+            time.sleep(self.config.latency_s)
         return [self._answer_one(q) for q in queries]
 
     def _answer_one(self, query: Query) -> TeacherResult:

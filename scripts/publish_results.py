@@ -4,13 +4,17 @@
 
 For each run directory (one holding config.json) whose summary.json says
 "finished", copies config.json, eval.csv and summary.json to the same
-relative path under the destination.  Checkpoints, frames, videos, metrics
-and TensorBoard events stay behind: results/ holds only what a reader needs
-to check a number and rerun it (``rankrl train --config .../config.json``).
+relative path under the destination, and metrics.jsonl gzip-compressed as
+metrics.jsonl.gz (every per-iteration number a doc quotes: the reward's tau,
+entropy, alpha, Q, training successes; ``rankrl inspect`` reads it).
+Checkpoints, frames, videos and TensorBoard events stay behind: results/ holds
+only what a reader needs to check a number and rerun it
+(``rankrl train --config .../config.json``).
 """
 
 from __future__ import annotations
 
+import gzip
 import json
 import shutil
 import sys
@@ -31,6 +35,9 @@ def publish(source: Path, destination: Path) -> list[Path]:
         target.mkdir(parents=True, exist_ok=True)
         for name in FILES:
             shutil.copy2(run / name, target / name)
+        if (run / "metrics.jsonl").is_file():  # mtime=0: the same log always compresses to the same bytes
+            packed = gzip.compress((run / "metrics.jsonl").read_bytes(), compresslevel=9, mtime=0)
+            (target / "metrics.jsonl.gz").write_bytes(packed)
         copied.append(target)
     return copied
 

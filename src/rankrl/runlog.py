@@ -7,6 +7,7 @@ run's files hold each iteration exactly once.
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 import math
 import os
@@ -144,12 +145,21 @@ class RunLog:
             self._wandb = None
 
 
+PUBLISHED_METRICS = "metrics.jsonl.gz"
+"""A published run's ``metrics.jsonl``, gzip-compressed (scripts/publish_results.py writes it)."""
+
+
 def read_metrics(run_dir: Path) -> list[dict[str, Any]]:
-    """The run's ``metrics.jsonl``, one dict per iteration ([] when there is none yet)."""
+    """The run's ``metrics.jsonl`` (or a published run's ``metrics.jsonl.gz``), one dict per
+    iteration ([] when there is none yet)."""
     path = Path(run_dir) / "metrics.jsonl"
-    if not path.exists():
+    if path.exists():
+        text = path.read_text()
+    elif (path.parent / PUBLISHED_METRICS).exists():
+        text = gzip.decompress((path.parent / PUBLISHED_METRICS).read_bytes()).decode()
+    else:
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [json.loads(line) for line in text.splitlines() if line.strip()]
 
 
 def training_successes(lines: list[dict[str, Any]]) -> dict[str, Optional[float]]:

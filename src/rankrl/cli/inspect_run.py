@@ -37,7 +37,8 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
             "Print one run's evaluations, each with what happened in training since the one before: how many of "
             "the policy's training trajectories succeeded and how far the best got, the teacher's queries and "
             "abstentions, the learned reward's Kendall tau on held-out frames, and SAC's entropy, alpha and Q. "
-            "Runs published without metrics.jsonl show the evaluation columns only."
+            "Published runs keep it as metrics.jsonl.gz; older ones published without it show the evaluation "
+            "columns only."
         ),
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -116,7 +117,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             )
     else:
         rows = eval_only_timeline(read_eval(run_dir)) if (run_dir / "eval.csv").exists() else []
-        console.print(f"[yellow]{run_dir} has no metrics.jsonl (published runs keep only config, eval and summary): "
+        console.print(f"[yellow]{run_dir} has no metrics.jsonl (nor a published metrics.jsonl.gz): "
                       "evaluation columns only[/yellow]", soft_wrap=True)  # fmt: skip
     if rows:
         title = f"evaluations every {cfg.eval.every_iterations} iterations, {cfg.eval.episodes} episodes each"

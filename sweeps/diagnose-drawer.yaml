@@ -8,6 +8,8 @@ preset: quickstart
 out: runs/diagnose/base
 overrides:
   env.init_states: fixed
+  env.hand_init: rl-vlm-f
+  eval.starts: training
   loop.total_steps: 40000
 grid:
   tasks: [drawer-open]

@@ -14,6 +14,10 @@ overrides:
   teacher.kind: sim
   env.image_size: 64
   reward.image_size: 64
+  # the fixed start these runs were published with (the paper preset moved to varied starts)
+  env.init_states: fixed
+  env.hand_init: rl-vlm-f
+  eval.starts: training
   loop.total_steps: 12000
   loop.warmup_iterations: 0
   eval.every_iterations: 4

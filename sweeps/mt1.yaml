@@ -11,6 +11,8 @@ out: runs/mt1
 overrides:
   teacher.kind: sim
   env.init_states: mt1
+  env.hand_init: metaworld
+  eval.starts: training   # as published: evaluated from the same MT1 pool
   env.image_size: 64
   reward.image_size: 64
 grid:

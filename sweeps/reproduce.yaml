@@ -18,6 +18,10 @@ overrides:
   teacher.kind: sim
   env.image_size: 64
   reward.image_size: 64
+  # the fixed start these runs were published with (the paper preset moved to varied starts)
+  env.init_states: fixed
+  env.hand_init: rl-vlm-f
+  eval.starts: training
 grid:
   - {tasks: [drawer-open, door-close, button-press], methods: [oracle], seeds: [0]}
   - {tasks: [drawer-open, door-close, button-press], methods: [{method: pl, k: [4]}], m: 4, seeds: [0], overrides: {reward.logit_scale: 10}}

@@ -393,13 +393,20 @@ _SECTIONS: dict[str, type] = {
 def paper_preset() -> TrainConfig:
     """The paper's hyperparameter table (see the module docstring), plus what the paper leaves out.
 
-    The paper does not say where episodes start.  Its Oracle learns Drawer Open in
-    100k steps only from a fixed start (RL-VLM-F's, whose protocol it follows), so
-    the preset uses ``env.init_states = "fixed"``.  Its robot is transparent, but
-    its Button Press prompt ranks by the "white-and-cyan fingertips", so its frames
-    showed them: ``env.robot = "fingertips"``.  See docs/learning.md.
+    The paper does not say where episodes start.  Its per-seed success rates are graded
+    (multiples of 5 %), so its 20 evaluation episodes started from different object
+    positions.  The preset draws a fresh object position from Meta-World's range at every
+    reset (``env.init_states = "random"``, BPref's and RL-VLM-F's convention), starts the hand
+    where RL-VLM-F's task files put it, next to the object (``env.hand_init = "rl-vlm-f"``),
+    and evaluates from 20 distinct starts (``eval.starts = "varied"``).  Its robot is
+    transparent, but its Button Press prompt ranks by the "white-and-cyan fingertips", so its
+    frames showed them: ``env.robot = "fingertips"``.  See docs/learning.md, section 9.
     """
-    return TrainConfig(preset="paper", env=EnvConfig(init_states="fixed", hand_init="rl-vlm-f", robot="fingertips"))
+    return TrainConfig(
+        preset="paper",
+        env=EnvConfig(init_states="random", hand_init="rl-vlm-f", robot="fingertips"),
+        eval=EvalConfig(starts="varied"),
+    )
 
 
 def quickstart_preset() -> TrainConfig:

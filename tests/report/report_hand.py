@@ -34,3 +34,24 @@ def holm(p: list[float]) -> list[float]:
         running = max(running, min(1.0, (m - rank) * p[i]))
         adjusted[i] = running
     return adjusted
+
+
+def welch_t(a: list[float], b: list[float]) -> tuple[float, float, float]:
+    """t = (mean a - mean b) / sqrt(var a / n_a + var b / n_b); Welch-Satterthwaite df; two-sided p."""
+    va, vb = sem(a) ** 2, sem(b) ** 2  # var / n, each with ddof = 1
+    t = (mean(a) - mean(b)) / math.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
+    return t, df, 2 * t_dist.sf(abs(t), df)
+
+
+def trapezoid_area(steps: list[float], values: list[float]) -> float:
+    """The area under straight lines between (step, value) points, divided by the step range."""
+    area = sum((steps[i + 1] - steps[i]) * (values[i] + values[i + 1]) / 2 for i in range(len(steps) - 1))
+    return area / (steps[-1] - steps[0])
+
+
+def iqm(x: list[float]) -> float:
+    """The mean of what is left after dropping int(n / 4) values at each end of the sorted list."""
+    cut = len(x) // 4
+    kept = sorted(x)[cut:len(x) - cut]
+    return mean(kept)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,8 @@ from report_runs import write_run
 
 from rankrl.cli import main
 from rankrl.config import ConfigError
-from rankrl.report import build_report, load_csv, load_run_dirs
+from rankrl.report import build_report, load_csv, load_run_dirs, paper_results
+from rankrl.report.protocol import describe, paper_protocol
 
 TASKS = ("drawer-open", "door-close")
 SEEDS = (0, 1, 2, 3)
@@ -298,44 +300,81 @@ def test_paired_tests_say_why_there_are_none(tmp_path):
     assert "No comparison had two or more matched seeds" in text and "No pair of configurations" not in text
 
 
-def test_only_runs_from_the_papers_start_are_compared_with_it(tmp_path):
-    """Runs from MT1's starts learn a harder task: no paper row, no star, and a note that says why."""
-    out = tmp_path / "report"  # both reports go here: the second must not keep the first's paper table
+def test_only_runs_from_the_paper_presets_starts_are_compared_with_it(tmp_path):
+    """Single-start runs and runs from other starts get no paper row, no star, and a note that says why."""
+    out = tmp_path / "report"  # every report goes here: a later one must not keep an earlier one's paper table
+    paper = paper_protocol()
+    starts = {"init_states": paper["init_states"], "hand_init": paper["hand_init"], "eval_starts": paper["eval_starts"]}
 
-    def comparison(root: Path) -> tuple[str, Path]:
+    def comparison(root: Path) -> str:
         build_report(load_run_dirs(root), out, bootstrap_reps=100)
-        return (out / "report.md").read_text().split("## Comparison with the paper")[1].split("## ")[0], out
+        return (out / "report.md").read_text().split("## Comparison with the paper")[1].split("## ")[0]
 
-    fixed = tmp_path / "fixed"
+    comparable = tmp_path / "comparable"
     for seed, value in enumerate((1.0, 0.8)):
-        write_run(fixed, "drawer-open", "oracle", seed, value, init_states="fixed")
-    text, out = comparison(fixed)
+        write_run(comparable, "drawer-open", "oracle", seed, value, **starts)
+    text = comparison(comparable)
     (row,) = pd.read_csv(out / "tables" / "paper_comparison.csv").to_dict("records")
     assert (row["task"], row["key"], row["ours_n"]) == ("drawer-open", "oracle", 2)
     assert row["ours_mean"] == pytest.approx(0.9) and "Not compared" not in text
-    assert list(pd.read_csv(out / "final_success.csv")["init_states"]) == ["fixed", "fixed"]
+    t, df, p = hand.welch_t([1.0, 0.8], list(paper_results().query("task == 'drawer-open' and method == 'oracle'")
+                                             ["final_success"]))
+    assert (row["t"], row["df"], row["p"]) == pytest.approx((t, df, p))
+    assert f"| {t:.2f} | {df:.1f} | {p:.3f} |" in text
+    final = pd.read_csv(out / "final_success.csv")
+    assert final[["init_states", "hand_init", "eval_starts"]].drop_duplicates().to_dict("records") == [starts]
 
     (out / "notes.md").write_text("mine")  # not the report's: a rebuild leaves it alone
-    mt1 = tmp_path / "mt1"
+    elsewhere = tmp_path / "elsewhere"
+    other = "mt1" if paper["init_states"] != "mt1" else "random"
     for seed in (0, 1):
-        write_run(mt1, "drawer-open", "oracle", seed, 0.1, init_states="mt1")
-    write_run(mt1, "cartpole", "pl", 0, 1.0, m=3)  # not a paper cell: not counted as left out
-    text, out = comparison(mt1)
-    assert "Not compared with the paper: 2 runs of its cells start from `mt1` states" in text
-    assert "`fixed` start" in text and not (out / "tables" / "paper_comparison.csv").exists()
+        write_run(elsewhere, "drawer-open", "oracle", seed, 0.1, **{**starts, "init_states": other})
+    for seed in (0, 1, 2):
+        write_run(elsewhere, "door-close", "oracle", seed, 1.0, init_states="fixed", eval_starts="training")
+    write_run(elsewhere, "cartpole", "pl", 0, 1.0, m=3)  # not a paper cell: not counted as left out
+    text = comparison(elsewhere)
+    assert "Not compared with the paper: 5 runs of its cells: 3 are single-start results" in text
+    assert f"2 started otherwise (env.init_states={other}," in text
+    assert f"Compared are runs with the `paper` preset's starts, {describe(paper)}" in text
+    assert not (out / "tables" / "paper_comparison.csv").exists()
     assert not (out / "figures" / "paper_comparison.png").exists() and (out / "notes.md").read_text() == "mine"
     curves = (out / "report.md").read_text().split("## Learning curves")[1].split("## ")[0]
     assert "carry no star" in curves and "Stars at 100,000 steps" not in curves
 
-    again = tmp_path / "again"  # the report's own CSV says where the runs started, so it is still left out
+    again = tmp_path / "again"  # the report's own CSV says where the runs started, so they are still left out
     build_report(load_csv(out / "final_success.csv"), again, bootstrap_reps=100)
-    assert "Not compared with the paper: 2 runs" in (again / "report.md").read_text()
+    assert "Not compared with the paper: 5 runs" in (again / "report.md").read_text()
 
 
-def test_a_csv_with_an_unknown_start_is_refused(tmp_path):
+def test_the_loader_reads_the_start_protocol_through_the_config_and_its_upgrade(tmp_path):
+    """A config.json written before env.hand_init and eval.starts reads as it ran: a fixed start was RL-VLM-F's
+    hand too, and evaluation started from the training start, so the run is a single-start result."""
+    root = tmp_path / "runs"
+    for seed in (0, 1):
+        run = write_run(root, "drawer-open", "oracle", seed, 1.0, init_states="fixed",
+                        curve=[(5000, 0.0), (10000, 1.0)])
+        config = json.loads((run / "config.json").read_text())
+        del config["env"]["hand_init"], config["eval"]["starts"]
+        (run / "config.json").write_text(json.dumps(config))
+    out = tmp_path / "report"
+    build_report(load_run_dirs(root), out, bootstrap_reps=100)
+    runs = pd.read_csv(out / "runs.csv")
+    assert set(runs["hand_init"]) == {"rl-vlm-f"} and set(runs["eval_starts"]) == {"training"}
+    md = (out / "report.md").read_text()
+    assert "Starts: 2 runs with env.init_states=fixed, env.hand_init=rl-vlm-f, eval.starts=training " \
+           "(single-start results" in md
+    single = md.split("## Single-start results")[1].split("\n## ")[0]
+    assert "each evaluation is one outcome, 0 or 100 %" in single and "| Oracle | Drawer Open † | 2 |" in single
+    assert "## The paper's metric beside robust statistics" not in md
+    assert "2 are single-start results" in md.split("## Comparison with the paper")[1]
+
+
+@pytest.mark.parametrize("column, value, valid", [("init_states", "mt10", "'mt1'"), ("hand_init", "rlvlmf", "'rl-vlm-f'"),
+                                                  ("eval_starts", "fixed", "'varied'")])
+def test_a_csv_with_an_unknown_start_is_refused(tmp_path, column, value, valid):
     path = tmp_path / "final_success.csv"
     pd.DataFrame({"task": ["drawer-open"], "method": ["oracle"], "k": [None], "m": [None], "seed": [0],
-                  "final_success": [1.0], "init_states": ["mt10"]}).to_csv(path, index=False)
+                  "final_success": [1.0], column: [value]}).to_csv(path, index=False)
     with pytest.raises(ConfigError) as error:
         load_csv(path)
-    assert "init_states" in str(error.value) and "mt10" in str(error.value) and "'mt1'" in str(error.value)
+    assert column in str(error.value) and value in str(error.value) and valid in str(error.value)

@@ -3,7 +3,6 @@ from it with one seed changed moves by exactly the amounts computed here by hand
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ from report_hand import holm as hand_holm
 from report_hand import mean as hand_mean
 from report_hand import paired_t as hand_paired_t
 from report_hand import sem as hand_sem
+from report_hand import welch_t as hand_welch_t
 
 from rankrl.cli import main
 from rankrl.report import paper_results
@@ -144,12 +144,18 @@ def test_per_seed_tables_and_paper_comparison(paper_report):
     changed = (comparison["task"] == "drawer-open") & (comparison["label"] == "PL (K=4)")
     assert changed.sum() == 1
     row = comparison[changed].iloc[0]
-    # ours - paper = (0.60 - 0.85) / 5; in SEM units over the two sides' SEMs.
+    # ours - paper = (0.60 - 0.85) / 5, and Welch's test of the five perturbed seeds against the paper's five
     assert row["difference"] == pytest.approx(-0.05, abs=1e-12)
     paper_seeds = [0.85, 0.85, 0.80, 0.80, 1.00]
     assert row["paper_mean"] == pytest.approx(0.86) and row["paper_sem"] == pytest.approx(hand_sem(paper_seeds))
-    assert row["difference_sem"] == pytest.approx(-0.05 / math.hypot(hand_sem(PERTURBED_SEEDS), hand_sem(paper_seeds)))
-    assert comparison.loc[~changed, "difference"].abs().max() < 1e-12
+    assert (row["t"], row["df"], row["p"]) == pytest.approx(hand_welch_t(PERTURBED_SEEDS, paper_seeds))
+    # every other cell is the paper against itself: no difference, t = 0 and p = 1, or no test where no seed varies
+    same = comparison[~changed]
+    assert same["difference"].abs().max() < 1e-12
+    constant = same["undefined"].fillna("") != ""
+    assert set(same.loc[constant, "undefined"]) == {"no variation on either side"}
+    assert set(zip(same.loc[constant, "task"], same.loc[constant, "label"])) == {("door-close", "Oracle")}
+    assert same.loc[~constant, "t"].abs().max() < 1e-9 and np.allclose(same.loc[~constant, "p"], 1.0)
     for name in ("final_success", "aggregates", "performance_profile", "paper_comparison"):
         assert (paper_report / "figures" / f"{name}.png").stat().st_size > 5000
 

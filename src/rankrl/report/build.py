@@ -3,12 +3,15 @@
 Layout of REPORT_DIR::
 
     report.md              every table and figure, with the methods used
-    final_success.csv      task, method, k, m, seed, final_success, sampling, init_states (one row per run)
+    final_success.csv      task, method, k, m, seed, final_success, sampling, init_states, hand_init,
+                           eval_starts (one row per run)
     stats.csv              task, k, comparison, t, df, p, p_holm, family, n, mean_a, mean_b, mean_diff
-    runs.csv               every per-run number known (teacher usage, label quality, run_dir)
-    learning_curves.csv    task, method, k, m, seed, env_step, success_rate, sampling (when known)
-    tables/                primary_success, per_seed_<task>, paired_tests, aggregates,
-                           teacher_cost, label_quality, paper_comparison (.csv and .tex)
+    runs.csv               every per-run number known (teacher usage, label quality, curve statistics, run_dir)
+    learning_curves.csv    task, method, k, m, seed, env_step, success_rate, sampling, success_rate_final
+                           (when known)
+    tables/                primary_success, per_seed_<task>, curve_stats_<starts>_{any,end,across_tasks},
+                           paired_tests, aggregates, teacher_cost, label_quality, paper_comparison
+                           (.csv and .tex)
     figures/               learning_curves, final_success, aggregates, performance_profile,
                            teacher_cost, label_quality, paper_comparison (.png)
 
@@ -27,9 +30,29 @@ import pandas as pd
 
 from rankrl.report import plots
 from rankrl.report.compare import Comparison, default_comparisons, parse_comparison, run_comparisons
+from rankrl.report.curve_stats import (
+    IQM_STATISTICS,
+    MEASURE_TITLES,
+    MEASURES,
+    RUN_KEYS,
+    RUN_STAT_COLUMNS,
+    STATISTICS,
+    across_tasks_table,
+    cell_table,
+    column,
+    run_curve_stats,
+)
 from rankrl.report.load import CURVE_COLUMNS, METRIC_COLUMNS, RESULT_COLUMNS, Results
 from rankrl.report.naming import add_labels, base_m, ordered_labels, ordered_tasks, task_title
-from rankrl.report.paper import PAPER_INIT_STATES, compare_with_paper, not_comparable, paper_results
+from rankrl.report.paper import compare_with_paper, not_comparable, paper_results
+from rankrl.report.protocol import (
+    PROTOCOL_COLUMNS,
+    describe,
+    paper_protocol,
+    protocol_groups,
+    protocol_slug,
+    single_start,
+)
 from rankrl.report.stats import performance_profile
 from rankrl.report.summaries import (
     aggregates_table,
@@ -39,7 +62,7 @@ from rankrl.report.summaries import (
     quality_table,
     scores_by_task,
 )
-from rankrl.report.tables import write_frame, write_per_seed, write_primary, write_stats
+from rankrl.report.tables import DASH, fmt_interval, fmt_pct, write_frame, write_per_seed, write_primary, write_stats
 
 PROFILE_TAUS = np.linspace(0.0, 1.0, 101)
 
@@ -111,10 +134,6 @@ def _csv_ints(frame: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def _pct(mean: float, sem: float) -> str:
-    return f"{100 * mean:.1f}" if np.isnan(sem) else f"{100 * mean:.1f} ± {100 * sem:.1f}"
-
-
 # --------------------------------------------------------------------------- sections
 
 
@@ -129,6 +148,7 @@ def _header(ctx: _Context) -> str:
     ]
     if ctx.base is not None:
         lines.append(f"Labels omit M where it is {ctx.base} (the most common M) and sampling where it is uniform.\n")
+    lines.append(_starts_line(ctx.runs))
     if "code" in ctx.runs:
         lines.append(_code_line(ctx.runs["code"].fillna("")))
     unfinished = ctx.results.unfinished
@@ -136,6 +156,15 @@ def _header(ctx: _Context) -> str:
         shown = ", ".join(f"`{u}`" for u in unfinished[:10]) + (" ..." if len(unfinished) > 10 else "")
         lines.append(f"{len(unfinished)} unfinished runs are not included: {shown}\n")
     return "\n".join(lines)
+
+
+def _starts_line(runs: pd.DataFrame) -> str:
+    """Where the runs' episodes started (their start protocols), and which are single-start results."""
+    parts = []
+    for protocol, group in protocol_groups(runs):
+        single = " (single-start results: each evaluation is one trajectory)" if single_start(group).all() else ""
+        parts.append(f"{len(group)} {'run' if len(group) == 1 else 'runs'} with {describe(protocol)}{single}")
+    return "Starts: " + "; ".join(parts) + ".\n"
 
 
 def _code_line(codes: pd.Series) -> str:
@@ -164,7 +193,8 @@ def _learning_curves(ctx: _Context) -> str:
         return text + ctx.missing("No evaluation curves in this input (a final-success CSV without --curves-csv): "
                                   "no learning-curve figure.")
     curves = _ordered(add_labels(curves, ctx.base))
-    _csv_ints(curves[CURVE_COLUMNS + ["sampling"]]).to_csv(ctx.out / "learning_curves.csv", index=False)
+    _csv_ints(curves[CURVE_COLUMNS + ["sampling", "success_rate_final"]]).to_csv(ctx.out / "learning_curves.csv",
+                                                                                index=False)
     ctx.report.files.append(ctx.out / "learning_curves.csv")
     marks = None
     if ctx.paper:
@@ -175,9 +205,93 @@ def _learning_curves(ctx: _Context) -> str:
     note = (" Stars at 100,000 steps mark the paper's final success (mean ± SEM over its seeds) for the same "
             "configuration." if marks else "")
     if ctx.paper and not ctx.left_out_of_paper.empty:
-        note += " Runs that start elsewhere than the paper's episodes carry no star (see the comparison with the paper)."
+        note += (" Runs not comparable with the paper (single-start results, or other starts than the `paper` "
+                 "preset's) carry no star (see the comparison with the paper).")
     return text + ("Success rate of the deterministic evaluation against environment steps; lines are the mean "
                    f"across seeds, bands ± one SEM.{note}\n\n![learning curves](figures/learning_curves.png)\n")
+
+
+BINARY_MARK = "†"
+CURVE_STATS_METHODS = (
+    "Final: success at the last evaluation (at any step: the paper's metric). Last 3: the mean of the last three "
+    "evaluations. AUC: the area under the success curve from the first evaluation to the last (trapezoid rule "
+    "over environment steps), divided by that step range, so 0–1 like a rate. Each is mean ± SEM over seeds. "
+    "IQM: the interquartile mean over seeds (`rliable.metrics.aggregate_iqm`; with fewer than 4 seeds it is the "
+    "mean), with a 95 % percentile bootstrap interval (`rliable.library.get_interval_estimates`, {reps} "
+    "replicates, seed {seed}); across tasks, stratified by task. Steps: where the last evaluation was. "
+    "Definitions in docs/report.md.")
+SINGLE_START_NOTE = (
+    "These runs were evaluated from their one training start (`env.init_states = fixed`, `eval.starts = "
+    "training`): every evaluation episode starts from the same state, a deterministic policy repeats one "
+    "trajectory, and each evaluation is one outcome, 0 or 100 %. A final success of 67 % over 3 seeds is 2 of 3 "
+    "seeds, not 67 % of the episodes; the last-three mean and the AUC count evaluations. These runs are not "
+    "compared with the paper.")
+
+
+def _binary_note(cells: pd.DataFrame, measure: str) -> str:
+    """What the binary mark means, when a cell carries it ('' otherwise)."""
+    if not cells[f"binary_{measure}"].any():
+        return ""
+    return (f"\n{BINARY_MARK} Every evaluation of every seed in this cell is 0 % or 100 % ({MEASURE_TITLES[measure]}): "
+            "each is one outcome, not a rate. The final success is then the fraction of seeds that succeeded, the "
+            "last-three mean and the AUC fractions of evaluations, and their SEMs and intervals speak of seeds and "
+            "evaluations, not of episodes.\n")
+
+
+def _steps(low: int, high: int) -> str:
+    return f"{low:,}" if low == high else f"{low:,}–{high:,}"
+
+
+def _cell_tables(ctx: _Context, runs: pd.DataFrame, slug: str) -> str:
+    """One table per measure (every statistic per cell) and one across tasks, for one start protocol."""
+    cells = cell_table(runs, ctx.bootstrap_reps, ctx.seed)
+    parts = []
+    for measure, title in MEASURE_TITLES.items():
+        shown = pd.DataFrame({
+            "Method": cells["label"],
+            "Task": [task_title(t) + (f" {BINARY_MARK}" if b else "") for t, b in zip(cells["task"], cells[f"binary_{measure}"])],
+            "n": cells["n"],
+            "Steps": [_steps(int(lo), int(hi)) for lo, hi in zip(cells["last_step_min"], cells["last_step_max"])],
+        })
+        final = "Final (paper's metric)" if measure == "any" else "Final"
+        for statistic, name in zip(STATISTICS, (final, "Last 3", "AUC")):
+            col = column(statistic, measure)
+            shown[name] = [fmt_pct(m, e) for m, e in zip(cells[f"{col}_mean"], cells[f"{col}_sem"])]
+        for statistic, name in zip(IQM_STATISTICS, ("IQM final [95 % CI]", "IQM last 3 [95 % CI]")):
+            col = column(statistic, measure)
+            shown[name] = [fmt_interval(*v) for v in cells[[f"{col}_iqm", f"{col}_iqm_low", f"{col}_iqm_high"]].to_numpy()]
+        raw = cells[["task", "label", "n", "last_step_min", "last_step_max", f"binary_{measure}"]
+                    + [c for c in cells.columns if f"_{measure}_" in c]]  # final_any_mean, ..., last3_any_iqm_high
+        table = write_frame(shown, ctx.tables, f"curve_stats_{slug}_{measure}", f"Success (%), {title}",
+                            {c: "d" if c == "n" else "" for c in shown.columns}, raw=raw)
+        parts.append(f"**{title.capitalize()}** (%)\n\n{table}{_binary_note(cells, measure)}")
+    across = across_tasks_table(runs, ctx.bootstrap_reps, ctx.seed)
+    shown = pd.DataFrame({"Method": across["label"], "tasks": across["tasks"], "runs": across["runs"]})
+    for measure in MEASURES:
+        for statistic, name in zip(IQM_STATISTICS, ("IQM final", "IQM last 3")):
+            col = column(statistic, measure)
+            mark = f" {BINARY_MARK}" if across[f"binary_{measure}"].all() else ""
+            shown[f"{name}, {'any step' if measure == 'any' else 'end'}{mark}"] = [
+                fmt_interval(*v) for v in across[[f"{col}_iqm", f"{col}_iqm_low", f"{col}_iqm_high"]].to_numpy()]
+    table = write_frame(shown, ctx.tables, f"curve_stats_{slug}_across_tasks", "IQM success (%) across tasks",
+                        {c: "d" if c in ("tasks", "runs") else "" for c in shown.columns}, raw=across)
+    parts.append("**Across tasks** (IQM over all runs of all tasks [95 % stratified-bootstrap CI], %)\n\n" + table)
+    return "\n".join(parts)
+
+
+def _curve_statistics(ctx: _Context, single: bool) -> str:
+    """The paper's metric beside robust statistics, per start protocol: single-start groups or the others."""
+    title = "## Single-start results\n\n" if single else "## The paper's metric beside robust statistics\n\n"
+    groups = [(protocol, group) for protocol, group in protocol_groups(ctx.runs) if single_start(group).all() == single]
+    if not groups:
+        return ""
+    text = title + (SINGLE_START_NOTE + "\n\n" if single else "")
+    if "final_any" not in ctx.runs:
+        return text + ctx.missing("No evaluation curves in this input (a final-success CSV without --curves-csv): "
+                                  "no last-three mean, area under the curve or IQM of them.")
+    for protocol, group in groups:
+        text += f"### Starts: {describe(protocol)}\n\n" + _cell_tables(ctx, group, protocol_slug(protocol)) + "\n"
+    return text + CURVE_STATS_METHODS.format(reps=ctx.bootstrap_reps, seed=ctx.seed) + "\n"
 
 
 def _paired_tests(ctx: _Context, stats: pd.DataFrame, comparisons: Sequence[Comparison]) -> str:
@@ -200,7 +314,7 @@ def _paired_tests(ctx: _Context, stats: pd.DataFrame, comparisons: Sequence[Comp
 def _aggregates(ctx: _Context) -> str:
     aggregates = aggregates_table(ctx.runs, ctx.bootstrap_reps, ctx.seed)
     shown = aggregates.assign(**{
-        name: [f"{100 * p:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
+        name: [fmt_interval(p, lo, hi)
                for p, lo, hi in zip(aggregates[stat], aggregates[f"{stat}_low"], aggregates[f"{stat}_high"])]
         for name, stat in (("IQM", "iqm"), ("Mean", "mean"))})
     table = write_frame(shown, ctx.tables, "aggregates", "IQM and mean final success (%), 95% stratified bootstrap CIs",
@@ -261,11 +375,26 @@ def _other_starts_note(ctx: _Context) -> str:
     left_out = ctx.left_out_of_paper
     if left_out.empty:
         return ""
-    starts = " and ".join(f"`{mode}`" for mode in sorted(set(left_out["init_states"])))
+    parts = []
+    single = left_out[left_out["reason"] == "single-start"]
+    if not single.empty:
+        parts.append(f"{len(single)} {'is a single-start result' if len(single) == 1 else 'are single-start results'} "
+                     "(each evaluation one trajectory; section \"Single-start results\")")
+    other = left_out[left_out["reason"] == "other starts"]
+    if not other.empty:
+        protocols = "; ".join(describe(protocol) for protocol, _ in protocol_groups(other))
+        parts.append(f"{len(other)} started otherwise ({protocols}), and a difference would measure the start, "
+                     "not the method")
     runs_word = "run" if len(left_out) == 1 else "runs"
-    return (f"Not compared with the paper: {len(left_out)} {runs_word} of its cells start from {starts} states "
-            f"(`env.init_states`), and the paper's episodes start from the `{PAPER_INIT_STATES}` start that the "
-            "`paper` preset uses (docs/learning.md, section 1); a difference would measure the start, not the method.")
+    return (f"Not compared with the paper: {len(left_out)} {runs_word} of its cells: {'; '.join(parts)}. "
+            f"Compared are runs with the `paper` preset's starts, {describe(paper_protocol())}.")
+
+
+def _measure_note(ctx: _Context) -> str:
+    if ctx.results.metric == "final_success_rate_final":
+        return ("  Ours is success at the episode's end (`--metric final_success_rate_final`); the paper's is "
+                "success at any step.")
+    return ""
 
 
 def _paper_comparison(ctx: _Context) -> str:
@@ -274,21 +403,33 @@ def _paper_comparison(ctx: _Context) -> str:
     other_starts = _other_starts_note(ctx)
     if table.empty:
         return text + (other_starts or "No task and configuration of this input appears in the paper's tables.") + "\n"
-    shown = table.assign(
-        task=table["task"].map(task_title),
-        ours=[_pct(m, s) for m, s in zip(table["ours_mean"], table["ours_sem"])],
-        paper=[_pct(m, s) for m, s in zip(table["paper_mean"], table["paper_sem"])],
-        difference_pp=100 * table["difference"],
-    )
-    formats = {"label": "", "task": "", "ours_n": "d", "ours": "", "paper_n": "d", "paper": "", "difference_pp": "+.1f",
-               "difference_sem": "+.1f"}
-    md = write_frame(shown, ctx.tables, "paper_comparison", "Final success (%): this report and the paper", formats,
-                     raw=table)
+
+    def num(x: float, spec: str) -> str:
+        return DASH if pd.isna(x) else format(x, spec)
+
+    shown = pd.DataFrame({
+        "Method": table["label"],
+        "Task": table["task"].map(task_title),
+        "ours (n)": [f"{fmt_pct(m, e)} ({n})" for m, e, n in zip(table["ours_mean"], table["ours_sem"], table["ours_n"])],
+        "paper (n)": [f"{fmt_pct(m, e)} ({n})"
+                      for m, e, n in zip(table["paper_mean"], table["paper_sem"], table["paper_n"])],
+        "Δ (pp)": [f"{100 * d:+.1f}" for d in table["difference"]],
+        "Welch t": [num(t, ".2f") for t in table["t"]],
+        "df": [num(d, ".1f") for d in table["df"]],
+        "p": [num(p, ".3f") for p in table["p"]],
+        "p (Holm)": [num(p, ".3f") for p in table["p_holm"]],
+        "note": [f"undefined: {u}" if u else "" for u in table["undefined"]],
+    })
+    md = write_frame(shown, ctx.tables, "paper_comparison", "Final success (%): this report and the paper",
+                     {c: "" for c in shown.columns}, raw=table)
     ctx.report.figures.append(plots.paper_comparison(table, ctx.figure("paper_comparison"), ctx.labels))
-    return text + md + ("\nThe paper's numbers are its appendix per-seed tables (`rankrl/data/paper_results.csv`); "
-                        "difference_sem is the difference over the SEM of a difference, sqrt(SEM_ours² + SEM_paper²) "
-                        "(a single seed has no SEM and counts 0).  The configurations match by method, K and M only: "
-                        "the teacher is not compared (the paper's was a VLM)."
+    return text + md + ("\nFinal success, mean ± SEM over seeds (n seeds); the paper's numbers are its appendix "
+                        "per-seed tables (`rankrl/data/paper_results.csv`). Δ is ours minus the paper's. Welch's "
+                        "two-sided t-test of our per-seed values against the paper's (`scipy.stats.ttest_ind(ours, "
+                        "paper, equal_var=False)`), Welch–Satterthwaite df; p (Holm) adjusts over this table's tests. "
+                        "The test is undefined (–) where a side has fewer than two seeds or neither side varies. "
+                        "The configurations match by method, K and M only: the teacher is not compared (the "
+                        "paper's was a VLM)." + _measure_note(ctx)
                         + (f"  {other_starts}" if other_starts else "")
                         + "\n\n![paper comparison](figures/paper_comparison.png)\n")
 
@@ -318,6 +459,16 @@ def _clear_previous_build(out: Path) -> None:
         path.unlink(missing_ok=True)
 
 
+def _with_curve_stats(results: Results) -> pd.DataFrame:
+    """The runs with their curve statistics (:data:`RUN_STAT_COLUMNS`) where the input has curves."""
+    if results.curves is None or results.curves.empty:
+        return results.runs
+    runs = results.runs.merge(run_curve_stats(results.curves), on=RUN_KEYS, how="left")
+    for measure in MEASURES:  # a run without evaluations has no binary evaluations
+        runs[f"binary_{measure}"] = runs[f"binary_{measure}"].astype("boolean").fillna(False).astype(bool)
+    return runs
+
+
 def build_report(
     results: Results,
     out: str | Path,
@@ -333,21 +484,24 @@ def build_report(
         directory.mkdir(parents=True, exist_ok=True)
     _clear_previous_build(out)
     base = base_m(results.runs)
-    runs = _ordered(add_labels(results.runs, base))
+    runs = _ordered(add_labels(_with_curve_stats(results), base))
     comparisons = default_comparisons(runs, base) + [parse_comparison(text, base) for text in compare]
     report = Report(out)
     ctx = _Context(results, runs, base, ordered_labels(runs), ordered_tasks(runs), out, report, bootstrap_reps, seed,
                    paper)
 
-    _csv_ints(runs[RESULT_COLUMNS + ["sampling", "init_states"]]).to_csv(out / "final_success.csv", index=False)
-    extra = [c for c in METRIC_COLUMNS + ["code", "run_dir"] if c in runs]
-    _csv_ints(runs[RESULT_COLUMNS + ["sampling", "init_states", "label"] + extra]).to_csv(out / "runs.csv", index=False)
+    _csv_ints(runs[RESULT_COLUMNS + ["sampling", *PROTOCOL_COLUMNS]]).to_csv(out / "final_success.csv", index=False)
+    extra = [c for c in METRIC_COLUMNS + RUN_STAT_COLUMNS + ["code", "run_dir"] if c in runs]
+    _csv_ints(runs[RESULT_COLUMNS + ["sampling", *PROTOCOL_COLUMNS, "label"] + extra]).to_csv(out / "runs.csv",
+                                                                                              index=False)
     report.stats = run_comparisons(runs, comparisons, base)
     report.stats.to_csv(out / "stats.csv", index=False)
     report.files += [out / "final_success.csv", out / "runs.csv", out / "stats.csv"]
 
-    sections = [_header(ctx), _final_success(ctx), _learning_curves(ctx), _paired_tests(ctx, report.stats, comparisons),
+    sections = [_header(ctx), _final_success(ctx), _learning_curves(ctx), _curve_statistics(ctx, single=False),
+                _curve_statistics(ctx, single=True), _paired_tests(ctx, report.stats, comparisons),
                 _aggregates(ctx), _teacher_cost(ctx), _label_quality(ctx)]
+    sections = [section for section in sections if section]
     if paper:
         sections.append(_paper_comparison(ctx))
     sections.append(_appendix(ctx))

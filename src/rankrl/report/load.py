@@ -1,8 +1,10 @@
 """Read results: run directories (config.json, summary.json, eval.csv) or CSVs in final_success.csv format.
 
 One row per run: ``task, method, k, m, seed, final_success`` (+ ``sampling``,
-``init_states`` where known, and whatever per-run numbers are known: teacher
-usage, label quality).  K is kept
+the start protocol ``init_states, hand_init, eval_starts`` where known, and
+whatever per-run numbers are known: teacher usage, label quality).  A run
+directory's settings are read through :meth:`TrainConfig.load`, so a
+``config.json`` older than a setting reads with the meaning it had when it ran.  K is kept
 only for the listwise methods and M only for methods that ask a teacher, so a
 CSV that writes ``k=2`` for BT-Pairwise or ``m=4`` for Oracle means the same
 configuration as one that leaves them empty.
@@ -18,16 +20,20 @@ from typing import Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from rankrl.config import INIT_STATES, METHODS, SAMPLINGS
+from rankrl.config import EVAL_STARTS, HAND_INITS, INIT_STATES, METHODS, SAMPLINGS, TrainConfig
 from rankrl.errors import ConfigError
 from rankrl.methods import LISTWISE, QUERYLESS
 from rankrl.provenance import code_label
+from rankrl.report.protocol import PROTOCOL_COLUMNS, protocol_of
 from rankrl.sweep.spec import config_key
 from rankrl.task_names import short_name
 
 RESULT_COLUMNS = ["task", "method", "k", "m", "seed", "final_success"]
-"""The final_success.csv format (``sampling`` may follow, default ``uniform``; ``init_states`` may follow, default unknown)."""
+"""The final_success.csv format (``sampling`` may follow, default ``uniform``; the start protocol
+:data:`~rankrl.report.protocol.PROTOCOL_COLUMNS` may follow, default unknown)."""
 CURVE_COLUMNS = ["task", "method", "k", "m", "seed", "env_step", "success_rate"]
+"""The learning_curves.csv format (``success_rate_final``, success at the episode's end, may follow)."""
+PROTOCOL_CHOICES = {"init_states": INIT_STATES, "hand_init": HAND_INITS, "eval_starts": EVAL_STARTS}
 METRIC_COLUMNS = [
     "teacher_requests",
     "input_tokens",
@@ -57,6 +63,8 @@ class Results:
     """One row per evaluation (CURVE_COLUMNS, ``sampling``, ``key``), or None when unknown."""
     unfinished: list[str] = field(default_factory=list)
     source: str = ""
+    metric: Optional[str] = None
+    """The summary.json field that ``final_success`` holds (:data:`SUCCESS_KEYS`); None for a CSV."""
 
 
 def normalise(frame: pd.DataFrame, where: str) -> pd.DataFrame:
@@ -65,11 +73,12 @@ def normalise(frame: pd.DataFrame, where: str) -> pd.DataFrame:
     if "sampling" not in frame:
         frame["sampling"] = "uniform"
     frame["sampling"] = frame["sampling"].fillna("uniform").astype(str)
-    if "init_states" not in frame:
-        frame["init_states"] = pd.NA
+    for column in PROTOCOL_COLUMNS:
+        if column not in frame:
+            frame[column] = pd.NA
     frame["task"] = frame["task"].astype(str).map(short_name)
     frame["method"] = frame["method"].astype(str)
-    for column, valid in (("method", METHODS), ("sampling", SAMPLINGS), ("init_states", INIT_STATES)):
+    for column, valid in (("method", METHODS), ("sampling", SAMPLINGS), *PROTOCOL_CHOICES.items()):
         bad = sorted(set(frame[column].dropna()) - set(valid))
         if bad:
             raise ConfigError(f"{where}: column {column}", bad[0], f"one of {list(valid)}")
@@ -129,33 +138,36 @@ def read_results_csv(path: str | Path) -> pd.DataFrame:
 
 def read_curves_csv(path: str | Path) -> pd.DataFrame:
     path = Path(path)
-    return normalise(_read_csv(path, "--curves-csv", CURVE_COLUMNS), path.name)
+    frame = _read_csv(path, "--curves-csv", CURVE_COLUMNS)
+    if "success_rate_final" not in frame:
+        frame["success_rate_final"] = np.nan
+    return normalise(frame, path.name)
 
 
 def _run_row(run_dir: Path, success_key: str) -> tuple[dict, pd.DataFrame]:
-    config = json.loads((run_dir / "config.json").read_text())
+    config = TrainConfig.load(run_dir / "config.json")
     summary = json.loads((run_dir / "summary.json").read_text())
-    loop = config["loop"]
+    loop = config.loop
     success = summary.get(success_key)
     row = {
-        "task": config["env"]["task"],
-        "method": loop["method"],
-        "k": loop["k"],
-        "m": loop["m"],
-        "seed": loop["seed"],
+        "task": config.env.task,
+        "method": loop.method,
+        "k": loop.k,
+        "m": loop.m,
+        "seed": loop.seed,
         "final_success": np.nan if success is None else float(success),
-        "sampling": loop.get("sampling", "uniform"),
-        "init_states": config["env"].get("init_states"),
+        "sampling": loop.sampling,
+        **protocol_of(config),
         "code": code_label(summary.get("provenance")),
         "run_dir": str(run_dir),
     }
     for column in METRIC_COLUMNS:
         value = summary.get(column)
         row[column] = np.nan if value is None or isinstance(value, (dict, list)) else float(value)
-    curve = pd.DataFrame(columns=["env_step", "success_rate"])
+    curve = pd.DataFrame(columns=["env_step", "success_rate", "success_rate_final"])
     eval_path = run_dir / "eval.csv"
     if eval_path.exists():
-        curve = pd.read_csv(eval_path)[["env_step", "success_rate"]]
+        curve = pd.read_csv(eval_path).reindex(columns=["env_step", "success_rate", "success_rate_final"])
     for column in ("task", "method", "k", "m", "seed", "sampling"):
         curve[column] = row[column]
     return row, curve
@@ -207,7 +219,7 @@ def load_run_dirs(root: str | Path, success_key: str = "final_success_rate") -> 
     if no_success.any():
         raise ConfigError(f"{runs.loc[no_success, 'run_dir'].iloc[0]}/summary.json", None, f"a number for {success_key}")
     curve_frame = normalise(pd.concat(curves, ignore_index=True), str(root)) if curves else None
-    return Results(runs=runs, curves=curve_frame, unfinished=unfinished, source=str(root))
+    return Results(runs=runs, curves=curve_frame, unfinished=unfinished, source=str(root), metric=success_key)
 
 
 def load_csv(path: str | Path, curves_csv: Optional[str | Path] = None) -> Results:

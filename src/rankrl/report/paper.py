@@ -5,12 +5,11 @@ The data file transcribes the paper's appendix tables: the per-seed tables of th
 three tasks (M = 4), the M = 1 ablation on Drawer Open, and the state-diverse
 sampling tables (PL, K = 3).  Success is a fraction of the 20 evaluation episodes.
 
-Only runs that start where the paper's episodes start are compared: the
-``paper`` preset's ``env.init_states`` (``fixed``; docs/learning.md, section 1).
-A run from Meta-World's ``mt1`` starts, or from fresh ``random`` ones, learns a
-harder task than the paper's, and a difference from the paper's number would
-measure the start, not the method.  An input that does not say where its runs
-start (a CSV without ``init_states``) is compared as given.
+Only runs whose start protocol is the ``paper`` preset's are compared, and never
+single-start results (:mod:`rankrl.report.protocol`): a run from other starts learns
+another task than the paper's, and a difference from the paper's number would
+measure the start, not the method.  The comparison is Welch's t-test of our per-seed
+final success against the paper's per-seed values.
 """
 
 from __future__ import annotations
@@ -20,14 +19,15 @@ from importlib import resources
 import numpy as np
 import pandas as pd
 
-from rankrl.config import paper_preset
 from rankrl.report.load import read_results_csv
 from rankrl.report.naming import task_sort_key
-from rankrl.report.stats import mean_sem
+from rankrl.report.protocol import comparable_with_paper, single_start
+from rankrl.report.stats import holm, mean_sem, welch_ttest
 
-
-PAPER_INIT_STATES = paper_preset().env.init_states
-"""Where the paper's episodes start, as the ``paper`` preset reads the paper."""
+COMPARISON_COLUMNS = ["task", "label", "key", "ours_n", "ours_mean", "ours_sem", "paper_n", "paper_mean", "paper_sem",
+                      "difference", "t", "df", "p", "p_holm", "undefined"]
+"""The paper_comparison table: ``difference`` is ours minus the paper's; t, df and p are Welch's
+(``undefined`` says why where they are NaN); ``p_holm`` is Holm's adjustment over the table's tests."""
 
 
 def paper_results_path() -> str:
@@ -39,60 +39,46 @@ def paper_results() -> pd.DataFrame:
     return read_results_csv(paper_results_path())
 
 
-def sem_units(difference: float, sem_a: float, sem_b: float) -> float:
-    """``difference`` over the SEM of a difference of two independent means, sqrt(sem_a² + sem_b²).
-
-    A side with one seed has no SEM (NaN) and contributes 0; NaN when both are 0 or unknown.
-    """
-    a = 0.0 if np.isnan(sem_a) else float(sem_a)
-    b = 0.0 if np.isnan(sem_b) else float(sem_b)
-    combined = float(np.hypot(a, b))
-    return difference / combined if combined > 0 else float("nan")
-
-
-def _starts_elsewhere(runs: pd.DataFrame) -> pd.Series:
-    """True for the runs known to start elsewhere than the paper's episodes."""
-    if "init_states" not in runs:
-        return pd.Series(False, index=runs.index)
-    return runs["init_states"].notna() & (runs["init_states"] != PAPER_INIT_STATES)
-
-
 def _paper_cells(paper: pd.DataFrame) -> dict[tuple[str, str], np.ndarray]:
     return {key: group["final_success"].to_numpy() for key, group in paper.groupby(["task", "key"])}
 
 
 def not_comparable(runs: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
-    """The runs of a (task, configuration) the paper has that :func:`compare_with_paper` leaves out: they start elsewhere."""
+    """The runs of a (task, configuration) the paper has that :func:`compare_with_paper` leaves out.
+
+    ``reason`` says why: ``single-start`` (evaluated from its one training start) or
+    ``other starts`` (a start protocol other than the ``paper`` preset's).
+    """
     theirs = _paper_cells(paper_results() if paper is None else paper)
     in_paper = pd.Series([(t, k) in theirs for t, k in zip(runs["task"], runs["key"])], index=runs.index, dtype=bool)
-    return runs[in_paper & _starts_elsewhere(runs)]
+    left_out = runs[in_paper & ~comparable_with_paper(runs)].copy()
+    left_out["reason"] = np.where(single_start(left_out), "single-start", "other starts")
+    return left_out
 
 
 def compare_with_paper(runs: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Mean ± SEM of ours and the paper's for every (task, configuration) both have; empty if none.
+    """Ours against the paper's for every (task, configuration) both have (:data:`COMPARISON_COLUMNS`); empty if none.
 
-    Runs that start elsewhere than the paper's episodes are left out (see the module
-    docstring and :func:`not_comparable`).  ``difference`` is ours minus the paper's;
-    ``difference_sem`` the same in SEM units (:func:`sem_units`): how many standard
-    errors of the difference it spans.
+    Ours are the comparable runs only (see the module docstring and :func:`not_comparable`).
+    Per cell: both sides' n and mean ± SEM over seeds, and Welch's two-sided t-test of our
+    per-seed final success against the paper's (:func:`rankrl.report.stats.welch_ttest`).
     """
     theirs = _paper_cells(paper_results() if paper is None else paper)
     rows = []
-    ours_groups = runs[~_starts_elsewhere(runs)].groupby(["task", "key"], sort=False)
-    for (task, key), group in ours_groups:
+    for (task, key), group in runs[comparable_with_paper(runs)].groupby(["task", "key"], sort=False):
         if (task, key) not in theirs:
             continue
-        ours_mean, ours_sem = mean_sem(group["final_success"].to_numpy())
-        paper_mean, paper_sem = mean_sem(theirs[(task, key)])
+        ours, paper_values = group["final_success"].to_numpy(dtype=float), theirs[(task, key)]
+        test = welch_ttest(ours, paper_values)
+        ours_mean, ours_sem = mean_sem(ours)
+        paper_mean, paper_sem = mean_sem(paper_values)
         rows.append({"task": task, "label": group["label"].iloc[0], "key": key, "order": group["order"].iloc[0],
-                     "ours_n": len(group), "ours_mean": ours_mean, "ours_sem": ours_sem,
-                     "paper_n": len(theirs[(task, key)]), "paper_mean": paper_mean, "paper_sem": paper_sem,
-                     "difference": ours_mean - paper_mean,
-                     "difference_sem": sem_units(ours_mean - paper_mean, ours_sem, paper_sem)})
-    columns = ["task", "label", "key", "ours_n", "ours_mean", "ours_sem", "paper_n", "paper_mean", "paper_sem",
-               "difference", "difference_sem"]
+                     "ours_n": test.n_a, "ours_mean": ours_mean, "ours_sem": ours_sem,
+                     "paper_n": test.n_b, "paper_mean": paper_mean, "paper_sem": paper_sem,
+                     "difference": test.mean_diff, "t": test.t, "df": test.df, "p": test.p, "undefined": test.undefined})
     if not rows:
-        return pd.DataFrame(columns=columns)
+        return pd.DataFrame(columns=COMPARISON_COLUMNS)
     table = pd.DataFrame(rows)
+    table["p_holm"] = holm(table["p"].to_numpy())
     table["task_order"] = table["task"].map(task_sort_key)
-    return table.sort_values(["task_order", "order"]).reset_index(drop=True)[columns]
+    return table.sort_values(["task_order", "order"]).reset_index(drop=True)[COMPARISON_COLUMNS]

@@ -3,6 +3,9 @@ stratified bootstrap confidence intervals, and performance profiles.
 
 * SEM = sample standard deviation (ddof = 1) / sqrt(n).
 * Paired t-test: ``scipy.stats.ttest_rel`` (two-sided), seed as the unit; df = n - 1.
+* Welch's t-test: ``scipy.stats.ttest_ind(equal_var=False)`` (two-sided), two independent
+  samples; Welch-Satterthwaite df.  Undefined (NaN, with the reason) when a side has fewer
+  than two values or neither side varies.
 * Holm: ``statsmodels.stats.multitest.multipletests(p, method="holm")`` within a family.
 * IQM: ``rliable.metrics.aggregate_iqm`` (the 25 % trimmed mean), over all runs of all tasks.
 * Stratified bootstrap: ``rliable.library.get_interval_estimates`` with a list of per-task
@@ -26,7 +29,7 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 from rliable import library, metrics
-from scipy.stats import ttest_rel
+from scipy.stats import ttest_ind, ttest_rel
 from statsmodels.stats.multitest import multipletests
 
 
@@ -66,6 +69,50 @@ def paired_ttest(a: Sequence[float], b: Sequence[float]) -> PairedTest:
         result = ttest_rel(x, y, alternative="two-sided")
         t, p = float(result.statistic), float(result.pvalue)
     return PairedTest(t=t, df=int(x.size - 1), p=p, n=int(x.size), mean_a=float(x.mean()), mean_b=float(y.mean()))
+
+
+@dataclass
+class WelchTest:
+    """Welch's two-sided t-test of sample ``a`` against sample ``b``; t, df and p are NaN where it is undefined."""
+
+    t: float
+    df: float
+    p: float
+    n_a: int
+    n_b: int
+    mean_a: float
+    mean_b: float
+    undefined: str = ""
+    """Why the test is undefined ("" when it is defined)."""
+
+    @property
+    def mean_diff(self) -> float:
+        return self.mean_a - self.mean_b
+
+
+def welch_ttest(a: Sequence[float], b: Sequence[float]) -> WelchTest:
+    """Welch's t-test (unequal variances), two-sided: ``scipy.stats.ttest_ind(a, b, equal_var=False)``.
+
+    Undefined where the data cannot carry it: a side with fewer than two values has no
+    variance, and when neither side varies the standard error is 0 (t would be 0/0 or
+    ±inf, and p a 1 or a 0 that no sampling distribution gives).
+    """
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.ndim != 1 or y.ndim != 1:
+        raise ValueError(f"Welch's t-test needs two one-dimensional samples, got {x.shape} and {y.shape}")
+    means = (float(x.mean()) if x.size else float("nan"), float(y.mean()) if y.size else float("nan"))
+    undefined = ""
+    if min(x.size, y.size) < 2:
+        undefined = "fewer than 2 values on a side"
+    elif np.ptp(x) == 0 and np.ptp(y) == 0:
+        undefined = "no variation on either side"
+    if undefined:
+        return WelchTest(float("nan"), float("nan"), float("nan"), int(x.size), int(y.size), *means, undefined=undefined)
+    with warnings.catch_warnings():
+        # a constant side (e.g. five 0.9s) has a variance of 1e-33 in floating point, not 0; harmless here
+        warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
+        result = ttest_ind(x, y, equal_var=False, alternative="two-sided")
+    return WelchTest(float(result.statistic), float(result.df), float(result.pvalue), int(x.size), int(y.size), *means)
 
 
 def holm(pvalues: Sequence[float]) -> np.ndarray:

@@ -9,10 +9,10 @@ from rankrl.report.naming import METHOD_NAMES, ordered_labels, ordered_tasks
 from rankrl.report.stats import aggregate_with_ci, mean_sem
 
 
-def scores_by_task(runs: pd.DataFrame, label: str) -> list[np.ndarray]:
-    """Final success of one configuration's runs, one array per task (the strata of the bootstrap)."""
+def scores_by_task(runs: pd.DataFrame, label: str, column: str = "final_success") -> list[np.ndarray]:
+    """``column`` (default: final success) of one configuration's runs, one array per task (the strata of the bootstrap)."""
     here = runs[runs["label"] == label]
-    return [group["final_success"].to_numpy() for _, group in here.groupby("task")]
+    return [group[column].to_numpy(dtype=float) for _, group in here.groupby("task")]
 
 
 def aggregates_table(runs: pd.DataFrame, reps: int, seed: int) -> pd.DataFrame:

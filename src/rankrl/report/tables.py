@@ -28,6 +28,13 @@ def fmt_pct(mean: float, sem: float) -> str:
     return f"{100 * mean:.1f} ± {100 * sem:.1f}"
 
 
+def fmt_interval(point: float, low: float, high: float) -> str:
+    """``0.9, 0.8, 1.0 -> "90.0 [80.0, 100.0]"``; unknown is a dash."""
+    if np.isnan(point):
+        return DASH
+    return f"{100 * point:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
+
+
 def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Long table: one row per task and configuration with n, mean and SEM (fractions)."""
     rows = []

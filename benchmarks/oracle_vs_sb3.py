@@ -9,11 +9,13 @@ Huber loss, target clip, reward scaled by its bound, alpha0 = 0.1); SB3 its own
 (MSE loss, target update every step, alpha0 = 1, learning_starts = 100).
 
 Both are evaluated every ``--eval-every`` steps on the same deterministic
-episodes (rankrl's evaluation seeds, the same mt1 pool), with Meta-World's
-success flag at any step and at the episode's end.  The script prints the
-curves and ends with the ratio of the steps SB3 needs to the steps rankrl needs
-to first reach 50 % success (or, when one never does, the best success both
-reach), averaged over seeds: a ratio above 1 means rankrl needs fewer steps.
+episodes (rankrl's evaluation seeds and starts, ``eval.starts``; the same mt1
+pool), with Meta-World's success flag at any step and at the episode's end.
+The script prints the curves and ends with the ratio of the steps SB3 needs to
+the steps rankrl needs to first reach 50 % success, averaged over seeds: a ratio
+above 1 means rankrl needs fewer steps.  On a seed where either learner stays
+below 50 %, the threshold is lowered to the best success both reach, and the
+ratio line says which threshold each seed used.
 Where only one learner succeeds at all, it prints a bound instead, from the run's
 length and the other's first success.  Over several seeds it ends with counts of the seeds on
 which each learner was first and ever succeeded, and the mean returns, each with its test.
@@ -62,7 +64,7 @@ from scipy.stats import binomtest, fisher_exact
 
 from rankrl.config import TrainConfig, apply_overrides, get_preset
 from rankrl.envs import make_env
-from rankrl.evaluation import evaluate
+from rankrl.evaluation import evaluate, evaluation_env_config
 from rankrl.loop import EVAL_SEED_OFFSET, train
 from rankrl.report.stats import mean_sem, paired_ttest
 from rankrl.runlog import read_eval
@@ -85,7 +87,8 @@ def sb3_curve(cfg: Any, resume: Path | None = None) -> list[dict[str, float]]:
 
     seed, s = cfg.loop.seed, cfg.sac
     env = make_env(cfg.env.task, seed, cfg.env)
-    eval_env = make_env(cfg.env.task, seed + EVAL_SEED_OFFSET, cfg.env, pool_seed=seed)
+    eval_env = make_env(cfg.env.task, seed + EVAL_SEED_OFFSET, evaluation_env_config(cfg.env, cfg.eval.starts),
+                        pool_seed=seed)
     every = cfg.eval.every_iterations * cfg.loop.steps_per_iteration
     point = latest_resume_point(resume) if resume is not None else None
     rows: list[dict[str, float]] = []
@@ -204,15 +207,25 @@ def sb3_settings(cfg: Any) -> dict[str, Any]:
 
     SB3's SAC with constant learning rates does not look at ``total_timesteps``
     before the run ends, so a longer run's first N steps are the N-step run.
+
+    Settings added after curves were cached (``env.hand_init``, ``eval.starts``) are
+    left out where they hold what every run did before them, so a curve cached then
+    keeps its name (and its hash) for the same run read today.
     """
     s = cfg.sac
-    return {
-        "task": cfg.env.task, "env": dataclasses.asdict(cfg.env), "seed": cfg.loop.seed,
+    env = dataclasses.asdict(cfg.env)
+    if env["hand_init"] == ("rl-vlm-f" if env["init_states"] == "fixed" else "metaworld"):
+        del env["hand_init"]
+    settings = {
+        "task": cfg.env.task, "env": env, "seed": cfg.loop.seed,
         "buffer_capacity": cfg.loop.buffer_capacity, "steps_per_iteration": cfg.loop.steps_per_iteration,
         "eval_every_iterations": cfg.eval.every_iterations, "eval_episodes": cfg.eval.episodes,
         "lr": s.actor_lr, "batch_size": s.batch_size, "tau": s.tau, "gamma": s.gamma,
         "updates_per_step": s.updates_per_step, "hidden": list(s.hidden),
     }
+    if cfg.eval.starts != "training":
+        settings["eval_starts"] = cfg.eval.starts
+    return settings
 
 
 def _curve_stem(cfg: Any) -> str:
@@ -399,7 +412,7 @@ def main() -> None:
     length = f"{lengths[0]:,} steps" if len(lengths) == 1 else f"{lengths[0]:,} to {lengths[-1]:,} steps (each run's own)"
     print(f"\n{args.task} ({args.init_states} starts), {args.preset} sizes, {length}")
     print(f"{'seed':>4} {'step':>7}  {'rankrl any/end':>15}  {'SB3 any/end':>12}")
-    ratios, ahead, behind = [], [], []
+    ratios, levels, ahead, behind = [], [], [], []
     for seed, steps, ours, theirs, t_ours, t_theirs in results:
         for a, b in zip(ours, theirs):
             print(f"{seed:>4} {int(a['env_step']):>7}  {a['success_rate']:>7.0%} /{a['success_rate_final']:>5.0%}"
@@ -408,6 +421,7 @@ def main() -> None:
         if level > 0:
             reached = f"steps to {level:.0%} success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}"
             ratios.append(s_theirs / s_ours)
+            levels.append((seed, level))
         else:  # one of them never succeeded: when did the other first?
             s_ours, s_theirs = first_success(ours), first_success(theirs)
             reached = f"first success: rankrl {_steps(s_ours)}, SB3 {_steps(s_theirs)}"
@@ -419,7 +433,7 @@ def main() -> None:
         print(f"     seed {seed}: rankrl {_seconds(t_ours)}, SB3 {_seconds(t_theirs, 'read from the cache')}; {reached}")
     # one line per kind of seed: a ratio where both reached a level, bounds where only one succeeded
     if ratios:
-        print(f"\nratio (SB3 steps / rankrl steps to the same success, mean over {len(ratios)} of "
+        print(f"\nratio (SB3 steps / rankrl steps to {threshold_text(levels)}; mean over {len(ratios)} of "
               f"{len(results)} seeds): {np.mean(ratios):.2f}x")
     if ahead:
         bound, length = min(ahead)
@@ -436,6 +450,15 @@ def main() -> None:
     if len(results) > 1:  # the lines above each cover some seeds; these cover them all
         for line in seed_summary([(r.ours, r.theirs) for r in results]):
             print(line)
+
+
+def threshold_text(levels: list[tuple[int, float]]) -> str:
+    """The success thresholds the ratio used, from each seed's (seed, level): 50 %, or where it was lowered."""
+    lowered = [(seed, level) for seed, level in levels if level < 0.5]
+    if not lowered:
+        return "50% success"
+    where = ", ".join(f"{level:.0%} on seed {seed}" for seed, level in lowered)
+    return f"50% success, lowered to the best both reached where one stayed below 50%: {where}"
 
 
 def first_learner(ours: list[dict[str, float]], theirs: list[dict[str, float]]) -> str:

@@ -9,10 +9,12 @@ import pytest
 import torch
 
 from loop_configs import tiny_config
-from rankrl.config import apply_overrides
+from rankrl.config import TrainConfig, apply_overrides
+from rankrl.evaluation import evaluation_env_config
 from script_loader import load_script
 
 bench = load_script("oracle_vs_sb3", folder="benchmarks")
+RESULTS = Path(__file__).resolve().parents[1] / "results"
 
 
 def curve(*successes: float, every: int = 10_000) -> list[dict[str, float]]:
@@ -83,7 +85,8 @@ def test_a_longer_cached_run_serves_a_shorter_one_but_not_the_reverse(tmp_path, 
 
 
 @pytest.mark.parametrize(
-    "change", [{"loop.seed": 1}, {"sac.batch_size": 64}, {"env.init_states": "mt1"}, {"eval.episodes": 3}]
+    "change", [{"loop.seed": 1}, {"sac.batch_size": 64}, {"env.init_states": "mt1"}, {"eval.episodes": 3},
+               {"env.hand_init": "rl-vlm-f"}, {"eval.starts": "training"}]
 )
 def test_any_setting_sb3_reads_gets_its_own_curve(tmp_path, fake_sb3, change):
     base = oracle_config()
@@ -92,6 +95,39 @@ def test_any_setting_sb3_reads_gets_its_own_curve(tmp_path, fake_sb3, change):
     assert bench.sb3_curve_path(tmp_path, changed) != bench.sb3_curve_path(tmp_path, base)
     bench.cached_sb3_curve(changed, tmp_path)
     assert fake_sb3.calls == 2
+
+
+@pytest.mark.parametrize("run", ["fixed-nowarmup/button-press/oracle/seed0", "mt1/drawer-open/oracle/seed3",
+                                 "mt1/door-close/oracle/seed1"])
+def test_a_published_run_finds_its_published_sb3_curve(run):
+    """Settings added after the curves were cached (env.hand_init, eval.starts) keep their names for the
+    runs that predate them, so the README's --sb3-cache results/sb3-curves commands train nothing."""
+    cfg = TrainConfig.load(RESULTS / run / "config.json")
+    found = bench.find_cached_curve(RESULTS / "sb3-curves", cfg)
+    assert found is not None and found.name.startswith(f"{cfg.env.task}-{cfg.env.init_states}-seed{cfg.loop.seed}-")
+    assert found.name.endswith(f"-{cfg.loop.total_steps}.csv")
+    varied = apply_overrides(cfg, {"eval.starts": "varied"})  # the same run evaluated from varied starts is another
+    assert bench.find_cached_curve(RESULTS / "sb3-curves", varied) is None
+
+
+def test_sb3_is_evaluated_from_the_runs_evaluation_starts(monkeypatch):
+    made = []
+
+    class Made(Exception):
+        pass
+
+    def make_env(task, seed, env, pool_seed=None):
+        made.append(env)
+        if len(made) == 2:  # the training env, then the evaluation env: enough to see both
+            raise Made
+        return None
+
+    monkeypatch.setattr(bench, "make_env", make_env)
+    cfg = oracle_config(**{"env.task": "drawer-open", "env.init_states": "fixed", "eval.starts": "varied"})
+    with pytest.raises(Made):
+        bench.sb3_curve(cfg)
+    assert made[0].init_states == "fixed" and made[1] == evaluation_env_config(cfg.env, "varied")
+    assert made[1].init_states == "random"
 
 
 def test_a_settings_sb3_ignores_shares_the_curve(tmp_path, fake_sb3):
@@ -154,8 +190,27 @@ def test_sb3_only_trains_for_an_unfinished_run_and_the_comparison_reuses_it(tmp_
     assert fake_sb3.calls == 1 and "curve read from" in out
     assert "seed 0: rankrl 1,235 s, SB3 read from the cache; steps to 50% success: rankrl 300, SB3 300" in out
     # rankrl first reaches 50 % at step 300; the fake SB3 (1/6, 2/6, ...) at step 300 too.
-    assert "ratio (SB3 steps / rankrl steps to the same success, mean over 1 of 1 seeds): 1.00x" in out
+    assert "ratio (SB3 steps / rankrl steps to 50% success; mean over 1 of 1 seeds): 1.00x" in out
     assert "over 1 seeds" not in out  # one seed: its own line says it all
+
+
+def test_the_ratio_says_which_threshold_each_seed_used(tmp_path, fake_sb3, monkeypatch, capsys):
+    # the fake SB3 climbs 1/6, 2/6, ... per evaluation; seed 1's rankrl stays at 30 %, so seed 1 is compared at
+    # the best both reach: 30 %, SB3 at step 200 (2/6), rankrl at 300
+    reaches = write_run(tmp_path / "seed0")  # 50 % at step 300, like SB3
+    stays_low = write_run(tmp_path / "seed1", successes=(0.0, 0.2, 0.3, 0.3, 0.3, 0.3))
+    oracle_config(**{"loop.seed": 1}).save(stays_low / "config.json")
+    run_main(monkeypatch, "--ours", str(reaches), str(stays_low), "--sb3-cache", str(tmp_path / "cache"))
+    out = capsys.readouterr().out
+    assert "steps to 50% success: rankrl 300, SB3 300" in out and "steps to 30% success: rankrl 300, SB3 200" in out
+    assert ("ratio (SB3 steps / rankrl steps to 50% success, lowered to the best both reached where one stayed "
+            "below 50%: 30% on seed 1; mean over 2 of 2 seeds): 0.83x") in out  # (1 + 200 / 300) / 2
+
+
+def test_threshold_text():
+    assert bench.threshold_text([(0, 0.5), (1, 0.5)]) == "50% success"
+    assert bench.threshold_text([(0, 0.5), (3, 0.15), (4, 0.05)]) == (
+        "50% success, lowered to the best both reached where one stayed below 50%: 15% on seed 3, 5% on seed 4")
 
 
 def test_a_run_that_never_succeeds_is_bounded_by_sb3s_first_success(tmp_path, fake_sb3, monkeypatch, capsys):

@@ -378,3 +378,21 @@ def test_a_csv_with_an_unknown_start_is_refused(tmp_path, column, value, valid):
     with pytest.raises(ConfigError) as error:
         load_csv(path)
     assert column in str(error.value) and value in str(error.value) and valid in str(error.value)
+
+
+def test_the_header_and_the_paper_comparison_name_the_measure(tmp_path):
+    root = tmp_path / "runs"
+    paper = paper_protocol()
+    for seed, (any_step, end) in enumerate(((1.0, 0.5), (0.8, 0.2))):
+        write_run(root, "drawer-open", "oracle", seed, any_step, curve=[(5000, 0.0), (10000, any_step)],
+                  curve_end=[0.0, end], init_states=paper["init_states"], hand_init=paper["hand_init"],
+                  eval_starts=paper["eval_starts"])
+    for metric, measure in (("final_success_rate", "(at any step)"), ("final_success_rate_final", "(at the episode's end)")):
+        out = tmp_path / metric
+        build_report(load_run_dirs(root, metric), out, bootstrap_reps=100)
+        md = (out / "report.md").read_text()
+        assert f"counts as successes {measure}, in percent" in md.split("## ")[0]
+        ours = pd.read_csv(out / "tables" / "paper_comparison.csv")["ours_mean"].item()
+        assert ours == pytest.approx(0.9 if metric == "final_success_rate" else 0.35)
+        said = "Ours is success at the episode's end" in md.split("## Comparison with the paper")[1]
+        assert said == (metric == "final_success_rate_final")

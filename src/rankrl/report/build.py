@@ -144,7 +144,7 @@ def _header(ctx: _Context) -> str:
         "# rankrl report\n",
         f"Source: `{ctx.results.source}`. {len(ctx.runs)} finished runs, {len(ctx.tasks)} tasks, "
         f"{len(ctx.labels)} configurations, {seeds} seeds per cell. Success is the fraction of the final "
-        "evaluation's episodes that the environment counts as successes, in percent.\n",
+        f"evaluation's episodes that the environment counts as successes{_measure(ctx)}, in percent.\n",
     ]
     if ctx.base is not None:
         lines.append(f"Labels omit M where it is {ctx.base} (the most common M) and sampling where it is uniform.\n")
@@ -388,6 +388,14 @@ def _other_starts_note(ctx: _Context) -> str:
     runs_word = "run" if len(left_out) == 1 else "runs"
     return (f"Not compared with the paper: {len(left_out)} {runs_word} of its cells: {'; '.join(parts)}. "
             f"Compared are runs with the `paper` preset's starts, {describe(paper_protocol())}.")
+
+
+MEASURE_OF_METRIC = {"final_success_rate": "at any step", "final_success_rate_final": "at the episode's end"}
+
+
+def _measure(ctx: _Context) -> str:
+    """' (at any step)' or " (at the episode's end)" for run directories; '' for a CSV, which does not say."""
+    return f" ({MEASURE_OF_METRIC[ctx.results.metric]})" if ctx.results.metric else ""
 
 
 def _measure_note(ctx: _Context) -> str:

@@ -37,20 +37,23 @@ def paper_protocol() -> dict[str, str]:
     return protocol_of(paper_preset())
 
 
+def _value(protocol: dict[str, object], column: str) -> str:
+    return "unknown" if pd.isna(protocol.get(column)) else str(protocol[column])
+
+
 def describe(protocol: dict[str, object]) -> str:
     """``env.init_states=fixed, env.hand_init=rl-vlm-f, eval.starts=training`` (unknown fields say so)."""
-    return ", ".join(f"{SETTING_NAMES[c]}={'unknown' if pd.isna(protocol.get(c)) else protocol[c]}"
-                     for c in PROTOCOL_COLUMNS)
+    return ", ".join(f"{SETTING_NAMES[c]}={_value(protocol, c)}" for c in PROTOCOL_COLUMNS)
+
+
+def protocol_slug(protocol: dict[str, object]) -> str:
+    """A file-name part for a protocol: ``fixed_rl-vlm-f_training`` (``unknown`` for an unknown field)."""
+    return "_".join(_value(protocol, c) for c in PROTOCOL_COLUMNS)
 
 
 def _is(values: pd.Series, value: str) -> pd.Series:
     """Elementwise ``values == value``, False where unknown."""
     return pd.Series([v == value if not pd.isna(v) else False for v in values], index=values.index, dtype=bool)
-
-
-def protocol_slug(protocol: dict[str, object]) -> str:
-    """A file-name part for a protocol: ``fixed_rl-vlm-f_training`` (``unknown`` for an unknown field)."""
-    return "_".join("unknown" if pd.isna(protocol.get(c)) else str(protocol[c]) for c in PROTOCOL_COLUMNS)
 
 
 def single_start(runs: pd.DataFrame) -> pd.Series:

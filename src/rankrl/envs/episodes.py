@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
@@ -39,6 +39,19 @@ class EpisodePlan:
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
             raise ConfigError("episode policy", self.policy, f"one of {list(POLICIES)}")
+
+    def action(self, env: Any, obs: np.ndarray, t: int, rng: np.random.Generator) -> np.ndarray:
+        """The action at step ``t`` (1, 2, ... after reset) of an episode of ``env`` driven by this plan.
+
+        Random actions and action noise are drawn from ``rng``.
+        """
+        low, high = env.action_space.low, env.action_space.high
+        if self.policy == "random" or (self.give_up is not None and t >= self.give_up):
+            return rng.uniform(low, high).astype(np.float32)
+        action = env.scripted_action(obs)
+        if self.noise > 0:
+            action = np.clip(action + rng.normal(0.0, self.noise, action.shape), low, high).astype(np.float32)
+        return action
 
 
 @dataclass
@@ -120,19 +133,11 @@ def run_episodes(
     env = make_env(task, seed, env_config)
     rng = np.random.default_rng(seed)
     frames, progress, episode, step, policy, states = [], [], [], [], [], []
-    low, high = env.action_space.low, env.action_space.high
     try:
         for ep, plan in enumerate(plans):
             obs, _ = env.reset(seed=seed * 1000 + ep)
             for t in range(1, min(max_steps, env.max_episode_steps) + 1):
-                exploring = plan.policy == "random" or (plan.give_up is not None and t >= plan.give_up)
-                if exploring:
-                    action = rng.uniform(low, high).astype(np.float32)
-                else:
-                    action = env.scripted_action(obs)
-                    if plan.noise > 0:
-                        action = np.clip(action + rng.normal(0.0, plan.noise, action.shape), low, high).astype(np.float32)
-                obs, _, terminated, truncated, info = env.step(action)
+                obs, _, terminated, truncated, info = env.step(plan.action(env, obs, t, rng))
                 if t % stride == 0:
                     frames.append(env.render_frame())
                     progress.append(float(info["progress"]))

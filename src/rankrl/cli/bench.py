@@ -36,6 +36,7 @@ def find_benchmarks_dir(start: Optional[Path] = None) -> Path:
 def _load(path: Path) -> Any:
     spec = importlib.util.spec_from_file_location(f"rankrl_bench_{path.stem}", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
     sys.path.insert(0, str(path.parent))
     try:
         spec.loader.exec_module(module)

@@ -18,8 +18,8 @@ from typing import Any, Optional
 
 from rankrl.provenance import machine_info
 
-BENCHMARKS = ("sac", "render", "relabel", "teacher", "iteration", "frame_store", "reward")
-"""In the order of the issue's table; each is benchmarks/<name>.py."""
+BENCHMARKS = ("sac", "render", "relabel", "teacher", "iteration", "frame_store", "reward", "paper_run")
+"""In the order of the issue's table, then the whole paper run (issue 44); each is benchmarks/<name>.py."""
 
 
 def find_benchmarks_dir(start: Optional[Path] = None) -> Path:

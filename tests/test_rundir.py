@@ -116,9 +116,16 @@ def test_resume_skips_a_checkpoint_cut_short_and_says_so(stopped, tmp_path):
     newest, older = checkpoints(stopped)[:2]
     state = newest / STATE_FILE
     state.write_bytes(state.read_bytes()[:1000])  # power loss while writing
+    with (stopped / "metrics.jsonl").open("a") as f:
+        f.write('{"iteration": 3, "phase": "feed')  # ... and while appending to the logs
+    with (stopped / "eval.csv").open("a") as f:
+        f.write("30")
     result = rankrl("train", "--resume", "run", "--no-progress", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert f"skipped incomplete checkpoint {newest.name}: state.pt has 1,000 of" in result.stdout + result.stderr
+    printed = result.stdout + result.stderr
+    assert f"skipped incomplete checkpoint {newest.name}: state.pt has 1,000 of" in printed
+    assert "metrics.jsonl: dropped its last line (4), which could not be read" in printed
+    assert "eval.csv: dropped its last line (3), which could not be read" in printed
     lines = (stopped / "metrics.jsonl").read_text().splitlines()
     assert [int(line.split('"iteration": ')[1].split(",")[0]) for line in lines] == list(range(4))
 

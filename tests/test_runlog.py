@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import csv
 import json
+import signal
+import subprocess
+import sys
+
+import pytest
 
 from rankrl.config import LogConfig
 from rankrl.runlog import RunLog, flatten, read_eval, read_metrics, training_successes
@@ -71,3 +76,72 @@ def test_read_metrics_reads_what_the_log_kept(tmp_path):
     log.close()
     RunLog(tmp_path, LogConfig(tensorboard=False), {"a": 1}, resume_iteration=2).close()
     assert read_metrics(tmp_path) == [_trajectory(0, 0.0), _trajectory(1, 1.0)]
+
+
+def _filled_log(run_dir, iterations, pad):
+    log = RunLog(run_dir, LogConfig(tensorboard=False), {"a": 1})
+    for it in range(iterations):
+        log.log_iteration({"iteration": it, "env_step": (it + 1) * 100, "pad": "x" * pad})
+        log.log_eval(_row(it))
+    log.close()
+
+
+@pytest.mark.parametrize("cut_in", ["metrics.jsonl", "eval.csv"])
+def test_a_kill_while_a_resume_cuts_the_logs_loses_nothing(tmp_path, cut_in):
+    # The kill is the kernel's SIGXFSZ at the first write past a file-size limit that the kept
+    # part of `cut_in` exceeds (without metrics.jsonl, the cut of eval.csv is the first write).
+    _filled_log(tmp_path, 200, pad=100)
+    if cut_in == "eval.csv":
+        (tmp_path / "metrics.jsonl").unlink()
+    before = {p.name: p.read_text() for p in tmp_path.iterdir() if p.suffix in (".jsonl", ".csv")}
+    limit = 3_000
+    assert len(before[cut_in]) * 150 // 200 > limit and len(json.dumps({"a": 1})) < limit
+    script = (
+        "import resource, signal, sys\n"
+        "signal.signal(signal.SIGXFSZ, signal.SIG_DFL)\n"  # Python ignores it; a kill is what is wanted
+        f"resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, {limit}))\n"
+        "from rankrl.config import LogConfig\nfrom rankrl.runlog import RunLog\n"
+        "RunLog(sys.argv[1], LogConfig(tensorboard=False), {'a': 1}, resume_iteration=150)\n"
+    )
+    killed = subprocess.run([sys.executable, "-c", script, str(tmp_path)], capture_output=True, text=True)
+    assert killed.returncode == -signal.SIGXFSZ, killed.stderr
+    assert {name: (tmp_path / name).read_text() for name in before} == before  # the old logs, whole
+
+    RunLog(tmp_path, LogConfig(tensorboard=False), {"a": 1}, resume_iteration=150).close()  # the next resume
+    if cut_in == "metrics.jsonl":
+        assert [x["iteration"] for x in read_metrics(tmp_path)] == list(range(150))
+    assert [int(r["iteration"]) for r in read_eval(tmp_path)] == list(range(150))
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+@pytest.mark.parametrize(
+    "name, tail",
+    [("metrics.jsonl", '{"iteration": 4, "phase": "feed'), ("eval.csv", "30"), ("eval.csv", "500,4,0.5,0.2")],
+)
+def test_a_last_line_cut_short_is_dropped_with_a_note(tmp_path, name, tail):
+    _filled_log(tmp_path, 4, pad=0)
+    with (tmp_path / name).open("a") as f:
+        f.write(tail)  # what a full disk or a power cut leaves
+    assert [x["iteration"] for x in read_metrics(tmp_path)] == [0, 1, 2, 3]  # readers skip it too
+    assert [int(r["iteration"]) for r in read_eval(tmp_path)] == [0, 1, 2, 3]
+    log = RunLog(tmp_path, LogConfig(tensorboard=False), {"a": 1}, resume_iteration=4)
+    log.log_iteration({"iteration": 4, "env_step": 500})
+    log.log_eval(_row(4))
+    log.close()
+    last = 6 if name == "eval.csv" else 5  # the header is line 1 of eval.csv
+    assert log.notes == [f"{name}: dropped its last line ({last}), which could not be read (a write cut short)"]
+    assert [x["iteration"] for x in read_metrics(tmp_path)] == [0, 1, 2, 3, 4]
+    assert [int(r["iteration"]) for r in read_eval(tmp_path)] == [0, 1, 2, 3, 4]
+    assert len((tmp_path / name).read_text().splitlines()) == (6 if name == "eval.csv" else 5)  # the tail is gone
+
+
+def test_a_resume_says_when_the_log_lacks_iterations(tmp_path):
+    _filled_log(tmp_path, 5, pad=0)
+    lines = (tmp_path / "metrics.jsonl").read_text().splitlines()
+    (tmp_path / "metrics.jsonl").write_text("\n".join(lines[3:]) + "\n")  # iterations 0-2 gone
+    log = RunLog(tmp_path, LogConfig(tensorboard=False), {"a": 1}, resume_iteration=4)
+    log.close()
+    assert log.notes == [
+        "metrics.jsonl lacks the lines of 3 of the 4 iterations before the checkpoint (first missing: 0); "
+        "the summary's training counts will miss them"
+    ]

@@ -183,6 +183,7 @@ class Trainer:
             start_iteration = self.iteration
         self.provenance = extend_history(self.provenance, provenance())
         self.log = RunLog(self.run_dir, cfg.log, cfg.to_dict(), resume_iteration=start_iteration)
+        self.resume_notes += self.log.notes
 
     @property
     def in_warmup(self) -> bool:

@@ -1,12 +1,17 @@
 """The run directory: config.json, metrics.jsonl, eval.csv, summary.json, TensorBoard, W&B.
 
 On resume the logs are cut back to the checkpoint's iteration, so a resumed
-run's files hold each iteration exactly once.
+run's files hold each iteration exactly once.  The cut is written to a
+temporary file that replaces the log (``os.replace``), so a kill during it
+leaves the old log or the new one, never a short one.  A last line cut short
+(a full disk, a power loss) is dropped with a note; so is any other line that
+cannot be read.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -51,9 +56,65 @@ def flatten(metrics: dict[str, Any], prefix: str = "") -> dict[str, float]:
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
+    write_text_atomic(path, json.dumps(_jsonable(data), indent=2) + "\n")
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Replace ``path`` by ``text``: written beside it, synced, then renamed over it."""
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _metrics_lines(text: str) -> tuple[list[tuple[str, dict[str, Any]]], list[int]]:
+    """``metrics.jsonl``'s lines with their JSON objects, and the numbers (from 1) of the lines that hold none."""
+    lines, bad = [], []
+    for number, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            value = json.loads(line)
+        except ValueError:
+            value = None
+        if isinstance(value, dict) and isinstance(value.get("iteration"), int):
+            lines.append((line, value))
+        else:
+            bad.append(number)
+    return lines, bad
+
+
+def _eval_rows(path: Path) -> tuple[list[dict[str, str]], list[int]]:
+    """The complete rows of ``eval.csv`` (a number in every column), and the numbers of the lines that are not."""
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        rows, bad = [], []
+        for row in reader:
+            if _is_number_row(row):
+                rows.append(row)
+            else:
+                bad.append(reader.line_num)
+    return rows, bad
+
+
+def _is_number_row(row: dict[Any, Any]) -> bool:
+    if None in row or any(row.get(name) is None for name in EVAL_COLUMNS):  # too many or too few fields
+        return False
+    try:
+        return float(row["iteration"]).is_integer() and all(math.isfinite(float(v)) for v in row.values())
+    except ValueError:
+        return False
+
+
+def _dropped(name: str, bad: list[int], total: int) -> str:
+    where = f"its last line ({bad[0]})" if bad == [total] else "lines " + ", ".join(map(str, bad))
+    return f"{name}: dropped {where}, which could not be read (a write cut short)"
 
 
 class RunLog:
@@ -65,6 +126,8 @@ class RunLog:
         self.config = config
         self.metrics_path = self.run_dir / "metrics.jsonl"
         self.eval_path = self.run_dir / "eval.csv"
+        self.notes: list[str] = []
+        """What the resume's cut found wrong with the logs, one line each (the trainer prints them)."""
         write_json_atomic(self.run_dir / "config.json", full_config)
         if resume_iteration is None:
             for path in (self.metrics_path, self.eval_path, self.run_dir / "summary.json"):
@@ -93,19 +156,29 @@ class RunLog:
     def _truncate(self, iteration: int) -> None:
         """Drop log lines written after the checkpoint at ``iteration`` (they will be written again)."""
         if self.metrics_path.exists():
-            kept = [
-                line
-                for line in self.metrics_path.read_text().splitlines()
-                if line.strip() and json.loads(line).get("iteration", -1) < iteration
-            ]
-            self.metrics_path.write_text("".join(line + "\n" for line in kept))
+            content = self.metrics_path.read_text(errors="replace")
+            lines, bad = _metrics_lines(content)
+            if bad:
+                self.notes.append(_dropped("metrics.jsonl", bad, len(content.splitlines())))
+            kept = [(raw, line) for raw, line in lines if line["iteration"] < iteration]
+            missing = sorted(set(range(iteration)) - {line["iteration"] for _, line in kept})
+            if missing:
+                self.notes.append(
+                    f"metrics.jsonl lacks the lines of {len(missing)} of the {iteration} iterations before the "
+                    f"checkpoint (first missing: {missing[0]}); the summary's training counts will miss them"
+                )
+            write_text_atomic(self.metrics_path, "".join(raw + "\n" for raw, _ in kept))
         if self.eval_path.exists():
-            with self.eval_path.open(newline="") as f:
-                rows = [r for r in csv.DictReader(f) if int(r["iteration"]) < iteration]
-            with self.eval_path.open("w", newline="") as f:
-                writer = csv.DictWriter(f, fieldnames=EVAL_COLUMNS)
-                writer.writeheader()
-                writer.writerows(rows)
+            rows, bad = _eval_rows(self.eval_path)
+            if bad:
+                with self.eval_path.open(newline="") as f:
+                    total = sum(1 for _ in csv.reader(f))
+                self.notes.append(_dropped("eval.csv", bad, total))
+            out = io.StringIO()
+            writer = csv.DictWriter(out, fieldnames=EVAL_COLUMNS, extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(r for r in rows if int(float(r["iteration"])) < iteration)
+            write_text_atomic(self.eval_path, out.getvalue())
         (self.run_dir / "summary.json").unlink(missing_ok=True)
 
     def log_iteration(self, metrics: dict[str, Any]) -> None:
@@ -145,11 +218,14 @@ class RunLog:
 
 
 def read_metrics(run_dir: Path) -> list[dict[str, Any]]:
-    """The run's ``metrics.jsonl``, one dict per iteration ([] when there is none yet)."""
+    """The run's ``metrics.jsonl``, one dict per iteration ([] when there is none yet).
+
+    A line that cannot be read (the last one of a run killed while writing it) is left out.
+    """
     path = Path(run_dir) / "metrics.jsonl"
     if not path.exists():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [line for _, line in _metrics_lines(path.read_text(errors="replace"))[0]]
 
 
 def training_successes(lines: list[dict[str, Any]]) -> dict[str, Optional[float]]:
@@ -177,5 +253,6 @@ def training_successes(lines: list[dict[str, Any]]) -> dict[str, Optional[float]
 
 
 def read_eval(run_dir: Path) -> list[dict[str, float]]:
-    with (Path(run_dir) / "eval.csv").open(newline="") as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    """The rows of the run's ``eval.csv`` as numbers; a row cut short is left out."""
+    rows, _ = _eval_rows(Path(run_dir) / "eval.csv")
+    return [{k: float(v) for k, v in row.items()} for row in rows]

@@ -14,8 +14,10 @@ from pathlib import Path
 
 import pytest
 
+from disk_faults import fault_state_writes
 from loop_configs import SMALL_RUN, tiny_config
-from rankrl.checkpoint import STATE_FILE, checkpoints
+from rankrl.checkpoint import STATE_FILE, checkpoints, resume_point
+from rankrl.cli import main
 from rankrl.loop import Trainer
 from rankrl.rundir import RunDirError, RunLock, describe_run, prepare_fresh
 
@@ -219,3 +221,24 @@ def test_every_file_a_user_names_gets_a_one_line_error(tmp_path, args, files, me
     assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert message in result.stderr
     assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("fault, times, code", [("full", 1, 1), ("interrupt", 1, 130), ("interrupt", 2, 130)])
+def test_a_fault_while_a_checkpoint_is_written_is_one_clear_line(tmp_path, monkeypatch, capsys, fault, times, code):
+    cfg_file = tmp_path / "tiny.json"
+    tiny_config(**SMALL_RUN).save(cfg_file)
+    run = tmp_path / "run"
+    fault_state_writes(monkeypatch, fault, from_checkpoint=3, times=times)  # the checkpoint after iteration 3
+    assert main(["train", "--config", str(cfg_file), "--out", str(run), "--no-progress"]) == code
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "RuntimeError" not in err
+    kept = ["ckpt-00001", "ckpt-00002"] if (fault, times) != ("interrupt", 1) else ["ckpt-00002", "ckpt-00003"]
+    if fault == "full":
+        assert err.strip().splitlines() == [
+            f"rankrl train: error: cannot write checkpoint ckpt-00003 in {run / 'checkpoints'}: No space left on device; "
+            f"its files were removed and ckpt-00002 is intact; continue from ckpt-00002 with `rankrl train --resume {run}`"
+        ]
+    else:
+        assert err.strip().splitlines()[-1] == "interrupted"
+    assert sorted(p.name for p in checkpoints(run)) == kept and not list((run / "checkpoints").glob("*.tmp"))
+    assert resume_point(run) == (run / "checkpoints" / kept[-1], [])

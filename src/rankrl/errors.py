@@ -5,8 +5,12 @@ This module imports nothing from rankrl, so any module may import it.
 
 from __future__ import annotations
 
+import errno
 import json
 from typing import Any
+
+STORAGE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO})
+"""OS errors that mean the disk cannot take what is written: a fault outside rankrl, not a bug."""
 
 
 class ConfigError(ValueError):
@@ -17,6 +21,19 @@ class ConfigError(ValueError):
         self.value = value
         self.expected = expected
         super().__init__(f"invalid value for {field_name}: {value!r} (expected {expected})")
+
+
+class RunFault(RuntimeError):
+    """A fault outside rankrl stopped a command: a full disk, a teacher that cannot be reached.
+
+    The message is one line: what happened, what was kept, and what to do.  The command line
+    prints it without a traceback and exits with status 1 (a bad setting, :class:`ConfigError`,
+    exits with 2).
+    """
+
+    def with_hint(self, hint: str) -> "RunFault":
+        """The same fault, its message followed by ``hint`` (e.g. how to resume)."""
+        return type(self)(f"{self}; {hint}")
 
 
 def parse_error_line(err: Exception) -> str:

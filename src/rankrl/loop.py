@@ -39,6 +39,7 @@ from rankrl.config import TrainConfig, validate
 from rankrl.devices import resolve_device
 from rankrl.envs import make_env
 from rankrl.envs.tasks import prompt_cue
+from rankrl.errors import RunFault
 from rankrl.evaluation import EvalResult, evaluate, write_video
 from rankrl.methods import method_spec
 from rankrl.progress import TrainProgress
@@ -655,7 +656,7 @@ def train(
             be written, or (resume) has no complete checkpoint, or finished longer than ``cfg`` asks.
     """
     from rankrl.rundir import (
-        SUMMARY_FILE, RunDirError, RunLock, prepare_fresh, read_summary, require_checkpoint_to_extend,
+        SUMMARY_FILE, RunDirError, RunLock, prepare_fresh, read_summary, require_checkpoint_to_extend, resume_hint,
     )
     from rankrl.runlog import write_json_atomic
 
@@ -690,6 +691,9 @@ def train(
                 )
             # Until the extension ends, the run is not finished (a report must not read it as done).
             write_json_atomic(run_dir / SUMMARY_FILE, {**finished, "status": "extending"})
-        return trainer.run(progress_bar=progress_bar)
+        try:
+            return trainer.run(progress_bar=progress_bar)
+        except RunFault as err:
+            raise err.with_hint(resume_hint(run_dir)) from None
     finally:
         lock.release()

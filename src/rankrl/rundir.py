@@ -236,6 +236,16 @@ def describe_run(run_dir: Path) -> str:
     return f"{what}: not finished, no checkpoint yet"
 
 
+def resume_hint(run_dir: Path) -> str:
+    """How a run stopped by a fault goes on: from which checkpoint, with which command."""
+    from rankrl.checkpoint import latest_checkpoint
+
+    ckpt = latest_checkpoint(run_dir)
+    if ckpt is None:
+        return f"{run_dir} kept no checkpoint to resume from: the same command starts it again"
+    return f"continue from {ckpt.name} with `rankrl train --resume {run_dir}`"
+
+
 def prepare_fresh(run_dir: Path, cfg: TrainConfig, overwrite: bool = False) -> Optional[Path]:
     """Check that a new run may start in ``run_dir``; returns where ``overwrite`` moved an old run.
 

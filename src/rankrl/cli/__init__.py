@@ -15,7 +15,7 @@ from typing import Optional, Sequence
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from rankrl.cli.train import build_train_config, cmd_train  # noqa: E402
-from rankrl.errors import ConfigError  # noqa: E402
+from rankrl.errors import STORAGE_ERRNOS, ConfigError, RunFault  # noqa: E402
 
 __all__ = ["build_train_config", "main", "make_parser"]
 
@@ -57,7 +57,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         argv: the arguments after ``rankrl`` (default ``sys.argv[1:]``).
 
     Returns:
-        The exit code: the command's, 2 for a configuration error or no command, 130 on Ctrl-C.
+        The exit code: the command's, 2 for a configuration error or no command, 1 for a fault
+        outside rankrl (a full disk, a teacher that cannot be reached), 130 on Ctrl-C.
     """
     parser = make_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -75,6 +76,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except ConfigError as err:
         print(f"rankrl {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except RunFault as err:
+        print(f"rankrl {args.command}: error: {err}", file=sys.stderr)
+        return 1
+    except OSError as err:
+        if err.errno not in STORAGE_ERRNOS:
+            raise
+        print(f"rankrl {args.command}: error: cannot write {err.filename or 'a file'}: {err.strerror}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -111,7 +111,25 @@ def test_a_fresh_train_on_a_stopped_run_points_at_resume(stopped, tmp_path):
     result = rankrl("train", "--config", str(cfg_file), "--out", "run", cwd=tmp_path)
     assert result.returncode == 2
     assert "holds an unfinished run" in result.stderr and "rankrl train --resume run" in result.stderr
+    # the refused process itself holds the lock while it checks: it is not the one "training now"
+    assert "400 steps: stopped, resumable from its checkpoint after iteration 3)" in result.stderr
+    assert "being trained now" not in result.stderr
     assert snapshot(stopped) == before
+
+
+def test_a_fresh_train_on_a_run_whose_checkpoints_are_all_damaged_is_refused(stopped):
+    from rankrl.loop import train
+
+    for ckpt in checkpoints(stopped):
+        state = ckpt / STATE_FILE
+        state.write_bytes(state.read_bytes()[:1000])
+    before = snapshot(stopped)
+    with pytest.raises(RunDirError) as err:
+        train(tiny_config(**SMALL_RUN), stopped)
+    message = str(err.value)
+    assert "holds an unfinished run whose checkpoints are all incomplete (ckpt-00003: state.pt has 1,000 of" in message
+    assert "; ckpt-00002: state.pt has 1,000 of" in message and "--overwrite" in message
+    assert snapshot(stopped) == before  # metrics.jsonl and eval.csv were not touched
 
 
 def test_resume_skips_a_checkpoint_cut_short_and_says_so(stopped, tmp_path):

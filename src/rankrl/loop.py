@@ -679,7 +679,7 @@ def train(
             finished = summary  # a longer cfg.loop.total_steps: extend the finished run
     lock = RunLock(run_dir).acquire()
     try:
-        if not resume and prepare_fresh(run_dir, cfg, overwrite) is not None:
+        if not resume and prepare_fresh(run_dir, cfg, overwrite, locked_here=True) is not None:
             lock.release()  # the old run, lock file included, was moved aside
             lock = RunLock(run_dir).acquire()
         trainer = Trainer(cfg, run_dir, resume=resume)

@@ -208,8 +208,11 @@ def load_run_config(run_dir: Path) -> TrainConfig:
         raise RunDirError(path, f"not a valid rankrl config ({err})") from None
 
 
-def describe_run(run_dir: Path) -> str:
-    """One line about the run in ``run_dir``: task, method, steps and how far it got."""
+def describe_run(run_dir: Path, *, locked_here: bool = False) -> str:
+    """One line about the run in ``run_dir``: task, method, steps and how far it got.
+
+    ``locked_here``: this process holds the directory's :class:`RunLock`, so nobody else is training in it.
+    """
     run_dir = Path(run_dir)
     try:
         cfg = TrainConfig.load(run_dir / CONFIG_FILE)
@@ -227,7 +230,7 @@ def describe_run(run_dir: Path) -> str:
 
     ckpt = latest_checkpoint(run_dir)
     after = int(ckpt.name.split("-")[-1]) if ckpt is not None else None  # ckpt-00040 -> 40
-    holder = lock_holder(run_dir)
+    holder = None if locked_here else lock_holder(run_dir)
     if holder is not None:
         since = f", its newest checkpoint after iteration {after}" if after is not None else ""
         return f"{what}: being trained now, by pid {holder}{since}"
@@ -246,17 +249,26 @@ def resume_hint(run_dir: Path) -> str:
     return f"continue from {ckpt.name} with `rankrl train --resume {run_dir}`"
 
 
-def prepare_fresh(run_dir: Path, cfg: TrainConfig, overwrite: bool = False) -> Optional[Path]:
+def prepare_fresh(run_dir: Path, cfg: TrainConfig, overwrite: bool = False, *, locked_here: bool = False) -> Optional[Path]:
     """Check that a new run may start in ``run_dir``; returns where ``overwrite`` moved an old run.
 
     A directory may take a new run when it holds none, or when it holds this very
     configuration stopped before its first checkpoint (there is nothing to resume,
-    and rerunning it rewrites the same files: how a sweep restarts a run).
+    and rerunning it rewrites the same files: how a sweep restarts a run).  A run whose
+    checkpoints are all incomplete is not such a run: starting over would replace its logs.
+
+    Args:
+        run_dir: the run directory.
+        cfg: the new run's configuration.
+        overwrite: move a run that is there aside (to ``<dir>.old-<time>``) instead of refusing.
+        locked_here: the caller holds the directory's :class:`RunLock` (see :func:`describe_run`).
 
     Raises:
-        RunDirError: the directory holds a finished run, a resumable one, or one with other
-            settings (unless ``overwrite``), or cannot be written.
+        RunDirError: the directory holds a finished run, a resumable one, one whose checkpoints are
+            all incomplete, or one with other settings (unless ``overwrite``), or cannot be written.
     """
+    from rankrl.checkpoint import resume_point
+
     run_dir = Path(run_dir)
     if not holds_run(run_dir):
         return None
@@ -264,17 +276,26 @@ def prepare_fresh(run_dir: Path, cfg: TrainConfig, overwrite: bool = False) -> O
         aside = run_dir.with_name(f"{run_dir.name}.old-{time.strftime('%Y%m%d-%H%M%S')}")
         os.replace(run_dir, aside)
         return aside
-    ways = f"continue it with `rankrl train --resume {run_dir}`, choose another --out, or add --overwrite to move it aside"
+    aside_hint = "choose another --out, or add --overwrite to move it aside"
+    ways = f"continue it with `rankrl train --resume {run_dir}`, {aside_hint}"
     state = run_state(run_dir)
+    described = describe_run(run_dir, locked_here=locked_here) if state != "new" else ""
     if state == "finished":
-        raise RunDirError(run_dir, f"holds a finished run ({describe_run(run_dir)}); choose another --out, or add --overwrite to move it aside")
+        raise RunDirError(run_dir, f"holds a finished run ({described}); {aside_hint}")
     if state == "resumable":
-        raise RunDirError(run_dir, f"holds an unfinished run ({describe_run(run_dir)}); {ways}")
+        raise RunDirError(run_dir, f"holds an unfinished run ({described}); {ways}")
+    _, damaged = resume_point(run_dir)
+    if damaged:
+        raise RunDirError(
+            run_dir,
+            f"holds an unfinished run whose checkpoints are all incomplete ({'; '.join(damaged)}); starting it "
+            f"again would replace its logs: {aside_hint}",
+        )
     stored = load_run_config(run_dir) if (run_dir / CONFIG_FILE).exists() else None
     diffs = config_differences(stored, cfg) if stored is not None else ["no config.json"]
     if diffs:
         shown = "; ".join(diffs[:4]) + (f"; ... ({len(diffs)} fields)" if len(diffs) > 4 else "")
-        raise RunDirError(run_dir, f"holds a run started with other settings ({shown}); choose another --out, or add --overwrite to move it aside")
+        raise RunDirError(run_dir, f"holds a run started with other settings ({shown}); {aside_hint}")
     return None
 
 

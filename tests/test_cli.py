@@ -60,6 +60,16 @@ def test_bad_values_exit_2_naming_the_field(argv, field, capsys, tmp_path):
     assert not (tmp_path / "x").exists()  # nothing was started or written
 
 
+@pytest.mark.parametrize("steps", ["0", "300"])
+def test_a_run_shorter_than_one_iteration_is_refused(steps, capsys, tmp_path):
+    assert main(["train", "--preset", "quickstart", "--out", str(tmp_path / "x"), "--steps", steps]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"rankrl train: error: invalid value for loop.total_steps: {steps} "
+        "(expected at least loop.steps_per_iteration (500): a run is whole iterations)"
+    )
+    assert not (tmp_path / "x").exists()
+
+
 def test_unknown_preset_and_method_list_the_choices(capsys):
     with pytest.raises(SystemExit):
         main(["train", "--preset", "papr"])

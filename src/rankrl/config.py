@@ -507,6 +507,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("loop.m", lp.m, 1)
     _at_least("loop.total_steps", lp.total_steps, 0)
     _at_least("loop.steps_per_iteration", lp.steps_per_iteration, 1)
+    if lp.total_steps < lp.steps_per_iteration:
+        raise ConfigError("loop.total_steps", lp.total_steps,
+                          f"at least loop.steps_per_iteration ({lp.steps_per_iteration}): a run is whole iterations")
     _at_least("loop.warmup_iterations", lp.warmup_iterations, 0)
     _at_least("loop.buffer_capacity", lp.buffer_capacity, 1)
     _at_least("loop.jpeg_quality", lp.jpeg_quality, 1)

@@ -198,3 +198,30 @@ def test_state_dict_round_trip(storage):
     assert other.jpeg(0) == encode_jpeg(frames[0]) and store.jpeg(0) == encode_jpeg(frames[6])
     with pytest.raises(ValueError, match="capacity"):
         FrameStore(7, S, R).load_state_dict(state)
+
+
+def test_resumes_write_on_where_the_store_stopped():
+    # Default 32 MiB-style chunks (here: room for many JPEGs): a resume must not start a new chunk.
+    frames = _frames(60)
+    uninterrupted = FrameStore(100, S, R)
+    resumed = FrameStore(100, S, R)
+    for store in (uninterrupted, resumed):
+        store.put(np.arange(20), frames[:20])
+    for part in (range(20, 40), range(40, 60)):  # two resumes, each loading the last checkpoint's state
+        again = FrameStore(100, S, R)
+        again.load_state_dict(resumed.state_dict())
+        resumed = again
+        slots = np.array(list(part))
+        resumed.put(slots, frames[slots])
+        uninterrupted.put(slots, frames[slots])
+    assert len(resumed.state_dict()) == len(uninterrupted.state_dict())  # as many chunks, so state.pt stays as big
+    assert resumed.memory()["jpeg_allocated"] == uninterrupted.memory()["jpeg_allocated"]
+    for key in ("chunk", "offset", "length", "cursor"):
+        assert np.array_equal(resumed.state_dict()[key], uninterrupted.state_dict()[key]), key
+    assert resumed.jpegs(np.arange(60)) == uninterrupted.jpegs(np.arange(60))
+    # a state saved before the cursor existed still loads: its writes start in a fresh chunk
+    legacy = {k: v for k, v in uninterrupted.state_dict().items() if k != "cursor"}
+    old = FrameStore(100, S, R)
+    old.load_state_dict(legacy)
+    old.put(np.array([60]), frames[:1])
+    assert old.jpeg(60) == encode_jpeg(frames[0]) and old.jpegs(np.arange(60)) == uninterrupted.jpegs(np.arange(60))

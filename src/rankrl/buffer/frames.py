@@ -395,6 +395,7 @@ class FrameStore:
             "offset": self._offset.copy(),
             "length": self._length.copy(),
             "num_chunks": np.array(len(self._chunks), dtype=np.int64),
+            "cursor": np.array([self._cur, self._pos], dtype=np.int64),  # where the next JPEG goes
         }
         for i, c in enumerate(self._chunks):
             state[f"chunk_{i:05d}"] = c
@@ -417,7 +418,14 @@ class FrameStore:
             self._chunk[held], weights=self._length[held], minlength=len(self._chunks)
         ).astype(np.int64)
         self._chunk_free = self._chunk_live == 0
-        self._cur, self._pos = -1, 0  # new writes start in a free or fresh chunk
+        # Writing on where the saved store stopped keeps the arena (and state.pt) the size of an
+        # uninterrupted run's; a state saved without its cursor starts a free or fresh chunk.
+        cur, pos = (int(x) for x in np.asarray(state.get("cursor", (-1, 0))))
+        if 0 <= cur < len(self._chunks) and 0 <= pos <= self._chunks[cur].size:
+            self._cur, self._pos = cur, pos
+            self._chunk_free[cur] = False
+        else:
+            self._cur, self._pos = -1, 0
         if self._reward is not None or self._reward_on_device is not None:
             if self._reward is not None:
                 self._reward[:] = 0

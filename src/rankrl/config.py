@@ -172,6 +172,9 @@ class TeacherConfig:
     """Persistent response cache: a resumed or repeated run never pays twice for one query."""
     cache_dir: Optional[str] = None
     """Where the cache lives; default: inside the run directory."""
+    max_unanswered_iterations: int = 3
+    """Stop training (resumable, after a checkpoint) when the teacher answered no query for this many
+    feedback iterations in a row: every one failed, was unusable or timed out.  0: never stop."""
     # --- human teacher ---
     host: str = "127.0.0.1"
     """Address the labelling page binds to: loopback by default; ``0.0.0.0`` exposes it to the network."""
@@ -455,6 +458,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         _at_least("teacher.max_requests", t.max_requests, 0)
     if t.max_cost is not None:
         _at_least("teacher.max_cost", t.max_cost, 0, integer=False)
+    _at_least("teacher.max_unanswered_iterations", t.max_unanswered_iterations, 0)
     if not isinstance(t.host, str) or not t.host.strip() or any(c.isspace() or c in "/?#@" for c in t.host):
         raise ConfigError("teacher.host", t.host, "an IP address or host name to bind, e.g. 127.0.0.1")
     if isinstance(t.port, bool) or not isinstance(t.port, int) or not 0 <= t.port <= 65535:

@@ -47,10 +47,10 @@ from rankrl.provenance import extend_history, provenance
 from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau, mode_for_method
 from rankrl.rl.entropy import StateEntropyReward, intrinsic_batch
 from rankrl.rl.sac import SAC
-from rankrl.runlog import RunLog, read_metrics, training_successes
+from rankrl.runlog import RunLog, feedback_without_labels, read_metrics, training_successes
 from rankrl.task_names import short_name
 from rankrl.teachers import make_teacher
-from rankrl.teachers.base import summarize
+from rankrl.teachers.base import got_no_answer, summarize, teacher_stalled
 
 PHASES = ("env", "render", "teacher", "reward_train", "relabel", "sac", "eval", "checkpoint")
 EVAL_SEED_OFFSET = 1_000_003
@@ -163,6 +163,7 @@ class Trainer:
         self.reward_metrics: dict[str, Any] = {}
         self.reward_fitted = False
         self.budget_notice_logged = False
+        self.unanswered: list[list[Any]] = []  # the results of the latest feedback iterations that got no answer
 
         start_iteration = None
         self.provenance: list[dict[str, Any]] = []
@@ -307,6 +308,7 @@ class Trainer:
         )
         with self.timer("teacher"):
             results = self.teacher.answer(queries)
+        self.unanswered = self.unanswered + [results] if got_no_answer(results) else []
         stats = feedback.store_labels(
             self.method, queries, results, self.dataset, self._inputs, self.iteration, self.cfg.teacher.kind
         )
@@ -543,9 +545,12 @@ class Trainer:
         line["wall_seconds"] = round(time.perf_counter() - start, 4)
         self.log.log_iteration(line)
         self.iteration += 1
+        stalled = None if last else teacher_stalled(self.unanswered, cfg.teacher.max_unanswered_iterations, self.iteration)
         # The last iteration is checkpointed too, so that a finished run can be extended.
-        if self.iteration % cfg.log.checkpoint_every == 0 or last:
+        if self.iteration % cfg.log.checkpoint_every == 0 or last or stalled:
             self.save()
+        if stalled:
+            raise stalled
         return line
 
     def summary(self) -> dict[str, Any]:
@@ -579,6 +584,7 @@ class Trainer:
             "budget_exhausted": bool(self.teacher.budget_exhausted) if self.teacher is not None else False,
             # from the log rather than the trainer's state: a resumed run's log holds every iteration
             **training_successes(read_metrics(self.log.run_dir)),
+            **feedback_without_labels(read_metrics(self.log.run_dir)),
             "teacher": counters,
             "wall_seconds": {p: round(self.timer.total.get(p, 0.0), 3) for p in PHASES},
             "provenance": self.provenance,
@@ -601,6 +607,8 @@ class Trainer:
                     bar.note(note)
                 if self.teacher is not None:
                     self.teacher.on_status(bar.status)  # e.g. the human teacher: "waiting for labels at URL"
+                    if self.iteration < self.n_iterations:
+                        self.teacher.check_reachable()  # a wrong address fails now, not after the warm-up
                 bar.update(self.iteration, self.env_step, self.last_eval, self._teacher_brief())
                 while self.iteration < self.n_iterations:
                     line = self.step_iteration()

@@ -224,6 +224,11 @@ def print_run_summary(run_dir: Any, summary: dict[str, Any], console: Optional[C
             f"teacher: {summary['teacher_requests']} requests, {summary['input_tokens']:,} input tokens, "
             f"${summary['estimated_cost']:.2f}, {summary['discarded_queries']} discarded{audit_txt}"
         )
+    if summary.get("iterations_without_labels"):
+        console.print(
+            f"[yellow]{summary['iterations_without_labels']} of {summary['feedback_iterations']} feedback iterations "
+            "stored no label[/]"
+        )
     walls = summary.get("wall_seconds", {})
     if walls:
         console.print("wall time per phase: " + ", ".join(f"{k} {v:.1f}s" for k, v in walls.items() if v))

@@ -252,6 +252,16 @@ def training_successes(lines: list[dict[str, Any]]) -> dict[str, Optional[float]
     }
 
 
+def feedback_without_labels(lines: list[dict[str, Any]]) -> dict[str, int]:
+    """How many feedback iterations asked the teacher, and how many of them stored no label, from
+    ``metrics.jsonl`` lines (iterations after the spend cap, which ask nothing, count in neither)."""
+    asked = [line["feedback"] for line in lines if line.get("feedback", {}).get("queries", 0) > 0]
+    return {
+        "feedback_iterations": len(asked),
+        "iterations_without_labels": sum(fb.get("labels_stored", 0) == 0 for fb in asked),
+    }
+
+
 def read_eval(run_dir: Path) -> list[dict[str, float]]:
     """The rows of the run's ``eval.csv`` as numbers; a row cut short is left out."""
     rows, _ = _eval_rows(Path(run_dir) / "eval.csv")

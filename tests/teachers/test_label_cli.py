@@ -1,6 +1,7 @@
 """`rankrl label`: rendered frames -> queries -> labels.jsonl, contact sheets, summary."""
 
 import json
+import socket
 
 import numpy as np
 from PIL import Image
@@ -107,3 +108,19 @@ def test_missing_api_key_fails_before_rendering(tmp_path, capsys, monkeypatch):
     assert main([*args, "--out", str(tmp_path / "o")]) == 2
     assert "RANKRL_UNSET_KEY" in capsys.readouterr().err
     assert not (tmp_path / "o" / "labels.jsonl").exists()
+
+
+def test_a_teacher_that_is_not_there_fails_at_once(tmp_path, capsys, monkeypatch):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        url = f"http://127.0.0.1:{s.getsockname()[1]}/v1"  # nothing listens once it is closed
+    monkeypatch.setenv("RANKRL_LABEL_KEY", "k")
+    args = ["label", "--task", "drawer-open", "--teacher", "openai", "--base-url", url, "--api-key-env",
+            "RANKRL_LABEL_KEY", "--out", str(tmp_path / "o")]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [
+        f"rankrl label: error: the teacher at {url} cannot be reached ([Errno 111] Connection refused): "
+        "start its server, or check teacher.base_url (--base-url)"
+    ]
+    assert not (tmp_path / "o" / "labels.jsonl").exists() and not (tmp_path / "o" / "frames.npz").exists()

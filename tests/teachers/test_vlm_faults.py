@@ -1,9 +1,12 @@
 """Injected server faults: each is retried or discarded as specified, the run goes on, counters are right."""
 
+import socket
+
 import pytest
 
-from fake_server import grey_query
+from fake_server import FakeVLMServer, grey_query
 from rankrl.teachers import VLMTeacher
+from rankrl.teachers.base import TeacherUnreachable
 from rankrl.teachers.audit import true_ranking
 
 
@@ -117,3 +120,35 @@ def test_bad_request_is_not_retried(server, vlm_config):
     server.default_fault = "reject_schema"
     (r,) = teacher2.answer([grey_query("b", [0.2, 0.4])])
     assert r.answered and server.request_count == 2  # one rejected, one free-text retry of the body
+
+
+def closed_port() -> int:
+    """A loopback port nothing listens on (bound, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_server_that_is_not_there_fails_at_once(vlm_config):
+    url = f"http://127.0.0.1:{closed_port()}/v1"
+    teacher, sleeps = make(vlm_config, base_url=url, max_retries=5)
+    with pytest.raises(TeacherUnreachable) as err:
+        teacher.check_reachable()
+    assert str(err.value) == (
+        f"the teacher at {url} cannot be reached ([Errno 111] Connection refused): start its server, "
+        "or check teacher.base_url (--base-url)"
+    )
+    with pytest.raises(TeacherUnreachable):  # the first requests too: no retries, no backoff
+        teacher.answer(batch())
+    assert sleeps.delays == [] and teacher.counters()["queries"] == 0
+
+
+def test_a_server_that_answered_once_is_retried_when_it_goes_away(vlm_config):
+    own = FakeVLMServer().start()
+    teacher, sleeps = make(vlm_config, base_url=own.base_url, max_retries=2, workers=1)
+    teacher.check_reachable()  # GET /models: the fake server answers 501, which is an answer
+    assert teacher.answer(batch()[:1])[0].answered
+    own.default_fault = "drop"  # the open connection drops, and new ones are refused: the server went away
+    own.stop()
+    (gone,) = teacher.answer(batch()[1:2])  # a fault during the run, not a wrong address: retried as usual
+    assert gone.discarded and gone.reason == "connection" and gone.retries == 2 and len(sleeps.delays) == 2

@@ -312,6 +312,7 @@ def func(args: argparse.Namespace) -> int:
 
     teacher = make_teacher(tcfg, task, args.seed, out)  # first: a missing key fails before any rendering
     try:
+        teacher.check_reachable()  # and so does a server that is not there
         if pool is None:
             pool = collect_frames(task, args.seed, env_config, args.episodes, args.stride, args.max_steps)
         render_s = time.perf_counter() - t0

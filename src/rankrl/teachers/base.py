@@ -17,6 +17,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Iterable, Optional
 
+from rankrl.errors import RunFault
 from rankrl.methods import QUERY_KINDS
 from rankrl.teachers.audit import audit_ranking
 
@@ -227,6 +228,41 @@ def summarize(results: Iterable[TeacherResult]) -> dict[str, Any]:
     return tally.as_dict()
 
 
+def got_no_answer(results: list[TeacherResult]) -> bool:
+    """Whether the teacher answered none of a batch's queries: every one discarded (failed, unusable)
+    or timed out.  A deliberate abstention (a skip, no preference, the spend cap) is an answer."""
+    return bool(results) and all(r.discarded or r.reason == "timeout" for r in results)
+
+
+class TeacherUnreachable(RunFault):
+    """The teacher's server cannot be connected to at all (nothing listens there, or no such host)."""
+
+
+class TeacherSilent(RunFault):
+    """The teacher answered no query for ``teacher.max_unanswered_iterations`` feedback iterations in a row."""
+
+
+def teacher_stalled(unanswered: list[list[TeacherResult]], limit: int, iteration: int) -> Optional[TeacherSilent]:
+    """The error that stops a run whose teacher answered nothing for ``limit`` feedback iterations in a row.
+
+    Args:
+        unanswered: the results of each of the latest feedback iterations in a row that got no answer.
+        limit: ``teacher.max_unanswered_iterations`` (0: never).
+        iteration: the iterations done so far (the run stops after this many).
+
+    Returns:
+        None while fewer than ``limit`` iterations in a row got no answer.
+    """
+    if limit <= 0 or len(unanswered) < limit:
+        return None
+    reasons = Counter(r.reason or "unknown" for results in unanswered[-limit:] for r in results)
+    counted = ", ".join(f"{reason} {n}" for reason, n in reasons.most_common())
+    return TeacherSilent(
+        f"the teacher answered none of the queries of the last {limit} feedback iterations ({counted}): "
+        f"training stopped after iteration {iteration}, with a checkpoint (teacher.max_unanswered_iterations = {limit})"
+    )
+
+
 StatusCallback = Callable[[Optional[str]], None]
 """Receives a teacher's one-line status (``None``: nothing to report any more)."""
 
@@ -255,6 +291,13 @@ class Teacher(ABC):
         callback = self._status_callback
         if callback is not None:
             callback(message)
+
+    def check_reachable(self) -> None:
+        """Raise :class:`TeacherUnreachable` when the teacher cannot be reached at all (no-op by default).
+
+        Called before work that needs the teacher starts (training, ``rankrl label``), so that a
+        wrong address fails at once rather than after the warm-up.
+        """
 
     def answer(self, queries: list[Query]) -> list[TeacherResult]:
         """One result per query, in the order of ``queries``; audited where progress is known."""

@@ -15,7 +15,10 @@ Per query kind:
 Every HTTP attempt waits for the rate limiter.  429, 5xx, timeouts, dropped
 connections and unreadable bodies are retried with exponential backoff and
 jitter (or the server's Retry-After); after ``max_retries`` retries the query
-is discarded and the run goes on.  The SDK's own retries are disabled so that
+is discarded and the run goes on.  A server that cannot be connected to before
+it has answered once (nothing listens at ``base_url``, no such host) is not
+retried: :class:`~rankrl.teachers.base.TeacherUnreachable` stops the caller at
+once, and :meth:`VLMTeacher.check_reachable` asks before any work starts.  The SDK's own retries are disabled so that
 every retry is ours and counted.  Replies are cached on disk, so a repeated
 request costs nothing and is not counted as a request.
 """
@@ -39,7 +42,7 @@ import openai
 
 from rankrl.config import TeacherConfig
 from rankrl.errors import ConfigError
-from rankrl.teachers.base import Query, Teacher, TeacherResult
+from rankrl.teachers.base import Query, Teacher, TeacherResult, TeacherUnreachable
 from rankrl.teachers.cache import ResponseCache, request_key
 from rankrl.teachers.parsing import looks_like_refusal, parse_preference, parse_ranking
 from rankrl.teachers.pricing import Prices, cost, is_placeholder, load_prices
@@ -49,6 +52,15 @@ from rankrl.teachers.retry import Failure, RateLimiter, backoff_delay, classify
 log = logging.getLogger(__name__)
 
 NO_KEY_PLACEHOLDER = "no-key-needed"
+PROBE_TIMEOUT_S = 10.0
+"""At most this long for :meth:`VLMTeacher.check_reachable`'s request (a slow answer is no verdict)."""
+
+
+def _never_connected(exc: BaseException) -> bool:
+    """Whether ``exc`` is a connection that was never made (refused, no such host), not one dropped or slow."""
+    return isinstance(exc, openai.APIConnectionError) and not isinstance(exc, openai.APITimeoutError) and (
+        type(exc.__cause__).__name__ == "ConnectError"  # httpx's, whichever httpx the SDK uses
+    )
 
 
 def ranking_schema(k: int) -> dict[str, Any]:
@@ -170,6 +182,8 @@ class VLMTeacher(Teacher):
         self._in_flight = 0
         self._spent = 0.0
         self._refused_for_budget = False
+        self._reached = False  # the server has answered (anything) at least once
+        self._unreachable: Optional[str] = None  # why it could not be connected to, before it ever answered
         self._pool: Optional[ThreadPoolExecutor] = None
 
     # ------------------------------------------------------------------ public API
@@ -216,12 +230,40 @@ class VLMTeacher(Teacher):
             self._pool = None
         self._client.close()
 
+    def check_reachable(self) -> None:
+        """One request that costs nothing (``GET /models``): any answer, even an error status, will do.
+
+        Raises:
+            TeacherUnreachable: the connection was refused or the host is unknown.
+        """
+        try:
+            self._client.with_options(timeout=min(PROBE_TIMEOUT_S, self.config.timeout_s)).models.list()
+            answered = True
+        except Exception as exc:  # noqa: BLE001 - only "never connected" is a verdict
+            if _never_connected(exc):
+                raise self._unreachable_error(str(exc.__cause__)) from None
+            answered = not isinstance(exc, openai.APIConnectionError)  # a status or a body: it answered
+        with self._lock:
+            self._reached |= answered
+
+    def _unreachable_error(self, detail: str) -> TeacherUnreachable:
+        where = self.config.base_url or "the OpenAI API"
+        return TeacherUnreachable(
+            f"the teacher at {where} cannot be reached ({detail}): start its server, or check teacher.base_url (--base-url)"
+        )
+
     def _answer(self, queries: list[Query]) -> list[TeacherResult]:
         if self.config.workers <= 1 or len(queries) <= 1:
-            return [self._answer_one(q) for q in queries]
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=self.config.workers, thread_name_prefix="vlm-teacher")
-        return list(self._pool.map(self._answer_one, queries))
+            results = [self._answer_one(q) for q in queries]
+        else:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(max_workers=self.config.workers, thread_name_prefix="vlm-teacher")
+            results = list(self._pool.map(self._answer_one, queries))
+        with self._lock:
+            unreachable = None if self._reached else self._unreachable
+        if unreachable is not None:
+            raise self._unreachable_error(unreachable)
+        return results
 
     # ------------------------------------------------------------------ one query
 
@@ -425,7 +467,13 @@ class VLMTeacher(Teacher):
                 return self._accept(completion, usage)
             except Exception as exc:  # noqa: BLE001 - classify() re-raises what it does not know
                 failure = classify(exc)
-            if not failure.retryable or attempt >= self.config.max_retries:
+                refused = str(exc.__cause__) if _never_connected(exc) else None
+            with self._lock:
+                self._reached |= failure.status is not None  # an error status is an answer too
+                if refused is not None and not self._reached:
+                    self._unreachable = refused
+                stop = self._unreachable is not None and not self._reached
+            if stop or not failure.retryable or attempt >= self.config.max_retries:
                 return failure
             with self._lock:
                 delay = failure.retry_after
@@ -448,6 +496,7 @@ class VLMTeacher(Teacher):
         usage.cost += c
         with self._lock:
             self._spent += c
+            self._reached = True
         choices = getattr(completion, "choices", None) or []
         if not choices:
             return _Reply(None, None, None)

@@ -35,7 +35,8 @@ from human_helpers import start_chromium  # noqa: E402 - the tests' browser setu
 
 def post(url: str, token: str, path: str, body: dict) -> None:
     request = urllib.request.Request(
-        url + path, data=json.dumps(body).encode(), headers={"X-Rankrl-Token": token}, method="POST"
+        url + path, data=json.dumps(body).encode(), method="POST",
+        headers={"X-Rankrl-Token": token, "Content-Type": "application/json"},
     )
     urllib.request.urlopen(request).read()
 

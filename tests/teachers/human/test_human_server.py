@@ -1,9 +1,12 @@
 """The labelling server over plain HTTP: the token, malformed and replayed submissions, images, timeouts."""
 
+import http.client
 import json
+import threading
 
 import pytest
 
+import rankrl.teachers.human.server as server_module
 from human_helpers import Answering, PageClient, frame_query
 
 
@@ -173,3 +176,86 @@ def test_the_token_is_never_logged(human_teacher, caplog):
     waiting.join()  # q1 times out: a warning is logged
     assert "GET /api/state" in caplog.text and "abstain" in caplog.text  # requests and warnings were logged
     assert client.token not in caplog.text
+
+
+def raw_request(client, method, path, headers, body=b""):
+    """(status, JSON) of a request written by hand: any header, any length, any body."""
+    conn = http.client.HTTPConnection(client.base.removeprefix("http://"), timeout=5)
+    try:
+        conn.putrequest(method, path, skip_host="Host" in headers, skip_accept_encoding=True)
+        for name, value in {"X-Rankrl-Token": client.token, **headers}.items():
+            conn.putheader(name, value)
+        conn.endheaders()
+        if body:
+            threading.Thread(target=_send_quietly, args=(conn.sock, body), daemon=True).start()
+        response = conn.getresponse()
+        return response.status, json.loads(response.read())
+    finally:
+        conn.close()
+
+
+def _send_quietly(sock, body):
+    try:
+        sock.sendall(body)
+    except OSError:  # the server answered and closed without reading it all: as it should
+        pass
+
+
+def test_bad_requests_get_a_4xx_and_never_a_traceback(human_teacher, capfd, monkeypatch):
+    teacher = human_teacher()
+    waiting = Answering(teacher, [frame_query("q0", 3)])
+    client = PageClient(teacher.url)
+    client.wait_open(1)
+    json_post = {"Content-Type": "application/json"}
+    deep = b"[" * 30_000 + b"]" * 30_000
+    cases = [
+        ("GET", "/api/image?query=q0&frame=%C2%B2", {}, b"", 400, "frame must be a frame number, got '\u00b2'"),
+        ("GET", "/api/image?query=q0&frame=99999999999999999999", {}, b"", 400, "frame must be a frame number"),
+        ("POST", "/api/answer", {**json_post, "Content-Length": str(len(deep))}, deep, 400, "nested too deeply"),
+        ("POST", "/api/answer", {**json_post, "Content-Length": "-5"}, b"{}", 400, "bad Content-Length '-5'"),
+        ("POST", "/api/answer", {**json_post, "Content-Length": "-1"}, b"x" * 2_000_000, 400, "bad Content-Length '-1'"),
+        ("POST", "/api/answer", {**json_post, "Content-Length": "5_0"}, b"{}", 400, "bad Content-Length '5_0'"),
+        ("POST", "/api/answer", {**json_post, "Content-Length": "70000"}, b"x" * 70_000, 413, "at most 65536"),
+        ("POST", "/api/answer", {"Content-Type": "text/plain", "Content-Length": "2"}, b"{}", 415, "application/json"),
+        ("POST", "/api/answer", {**json_post, "Content-Length": "2"}, b"[]", 400, "a JSON object with a string"),
+    ]
+    for method, path, headers, body, status, words in cases:
+        got, answer = raw_request(client, method, path, headers, body)
+        assert got == status and words in answer["error"], (path, headers, got, answer)
+    # a body shorter than announced: the connection is given up on, with an answer
+    monkeypatch.setattr(server_module._Handler, "timeout", 0.5)
+    got, answer = raw_request(client, "POST", "/api/answer", {**json_post, "Content-Length": "100"}, b"{}")
+    assert got == 408 and "did not arrive: 100 bytes were announced" in answer["error"]
+    assert client.get("/api/state")[1]["left"] == 1  # nothing was stored, and the server still answers
+    answer_all(client, client.get("/api/state")[1], [{"ranking": [1, 2, 3]}])
+    assert waiting.join()[0].answered
+    assert "Traceback" not in capfd.readouterr().err
+
+
+def test_a_foreign_host_or_origin_is_refused_even_with_the_token(human_teacher):
+    teacher = human_teacher()
+    waiting = Answering(teacher, [frame_query("q0", 3)])
+    client = PageClient(teacher.url)
+    client.wait_open(1)
+    port = teacher.server.port
+    for host in ("evil.example", f"evil.example:{port}", f"127.0.0.1:{port + 1}", f"127.0.0.2.evil.example:{port}", ""):
+        status, body = raw_request(client, "GET", "/api/state", {"Host": host})
+        assert status == 403 and "does not name this machine" in body["error"], host
+    for host in (f"127.0.0.1:{port}", f"localhost:{port}", f"LOCALHOST:{port}", "127.0.0.1"):
+        assert raw_request(client, "GET", "/api/state", {"Host": host})[0] == 200, host
+    answer = json.dumps({"query_id": "q0", "ranking": [3, 2, 1]}).encode()
+    posting = {"Content-Type": "application/json", "Content-Length": str(len(answer))}
+    for origin in ("http://evil.example", f"http://localhost:{port}", "null"):
+        status, body = raw_request(client, "POST", "/api/answer", {**posting, "Origin": origin}, answer)
+        assert status == 403 and "another site" in body["error"], origin
+    status, body = raw_request(client, "POST", "/api/answer", {**posting, "Sec-Fetch-Site": "cross-site"}, answer)
+    assert status == 403
+    # a cross-site "simple" request (text/plain, no preflight) from a browser is refused whatever it carries
+    status, _ = raw_request(client, "POST", "/api/answer?token=" + client.token, {
+        "Content-Type": "text/plain", "Content-Length": str(len(answer)), "Origin": "http://evil.example"}, answer)
+    assert status == 403
+    assert client.get("/api/state")[1]["left"] == 1  # none of them was stored
+    status, _ = raw_request(client, "POST", "/api/answer", {**posting, "Origin": f"http://127.0.0.1:{port}"}, answer)
+    assert status == 200  # the page's own origin
+    assert client.post("/api/send")[0] == 200
+    assert waiting.join()[0].raw == "3 > 2 > 1"

@@ -13,10 +13,19 @@ Routes (every request must carry the session's token, as ``?token=`` or the
 ``POST /api/send``                  hand the batch's answers to the waiting teacher
 ==================================  =============================================================
 
-Refusals are JSON ``{"error": "..."}`` with 400 (malformed), 403 (token), 404
-(unknown path, query or frame), 409 (already answered, closed, nothing to send),
-411/413 (body length).  The page's assets are read from the installed package
-once, at start; nothing on disk is served by path.
+Refusals are JSON ``{"error": "..."}`` with 400 (malformed: a bad number, a body
+that is not JSON or is nested too deeply, a negative length), 403 (token, Host,
+Origin), 404 (unknown path, query or frame), 408 (a body that never arrives), 409
+(already answered, closed, nothing to send), 411/413 (body length), 415 (a POST
+that is not JSON).  No request reaches a traceback: anything unforeseen is a 500
+and one log line.  The page's assets are read from the installed package once, at
+start; nothing on disk is served by path.
+
+Behind the token, a second layer against DNS rebinding and cross-site requests:
+a server bound to loopback answers only requests whose ``Host`` names loopback
+(``127.0.0.1``, ``localhost``, ``[::1]``) and its port, and a request that
+carries an ``Origin`` (browsers send one with every POST) must come from the
+page's own origin.
 """
 
 from __future__ import annotations
@@ -25,6 +34,7 @@ import hmac
 import ipaddress
 import json
 import logging
+import re
 import secrets
 import socket
 import threading
@@ -74,11 +84,28 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def _split_host(value: str) -> tuple[str, Optional[int]]:
+    """``"127.0.0.1:8123"`` -> ``("127.0.0.1", 8123)``, ``"[::1]"`` -> ``("::1", None)``; a bad port -> -1."""
+    match = re.fullmatch(r"\[([^\]]*)\](?::(\d*))?|([^:\[\]]*)(?::(\d*))?", value.strip())
+    if match is None:
+        return "", -1
+    host = match.group(1) if match.group(1) is not None else match.group(3)
+    port = match.group(2) if match.group(1) is not None else match.group(4)
+    if port is None:
+        return host.lower(), None
+    return host.lower(), int(port) if port.isdigit() and len(port) <= 5 else -1
+
+
 class _Server(ThreadingHTTPServer):
     daemon_threads = True
     session: LabelSession
     token: str
     assets: dict[str, tuple[bytes, str]]
+    loopback_only: bool  # bound to loopback: a Host that names another machine is refused
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        # The default prints a traceback to stderr: a dropped connection is not worth one.
+        log.debug("labelling page: a request from %s failed", client_address, exc_info=True)
 
 
 class _IPv6Server(_Server):
@@ -89,6 +116,8 @@ class _Handler(BaseHTTPRequestHandler):
     server: _Server
     server_version = "rankrl-label"
     sys_version = ""
+    timeout = 10.0
+    """Seconds a connection may stay silent (a body shorter than its Content-Length ends in a 408)."""
 
     # ------------------------------------------------------------------ plumbing
 
@@ -117,26 +146,54 @@ class _Handler(BaseHTTPRequestHandler):
         return hmac.compare_digest(given.encode(), self.server.token.encode())
 
     def _read_json(self) -> Any:
+        keep_open, self.close_connection = not self.close_connection, True  # what is left of an unread body is no request
         length_text = self.headers.get("Content-Length")
         if length_text is None:
             raise SubmissionError(411, "the request needs a Content-Length header")
-        try:
-            length = int(length_text)
-        except ValueError:
-            raise SubmissionError(400, f"bad Content-Length {length_text!r}") from None
+        if not re.fullmatch(r"[0-9]{1,12}", length_text.strip()):
+            raise SubmissionError(400, f"bad Content-Length {length_text!r} (expected a number of bytes >= 0)")
+        length = int(length_text)
         if length > MAX_BODY_BYTES:
             raise SubmissionError(413, f"the body has {length} bytes; at most {MAX_BODY_BYTES} are accepted")
-        raw = self.rfile.read(length)
+        content_type = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
+        if content_type != "application/json":
+            raise SubmissionError(415, f"the body must be application/json, not {content_type or 'untyped'!r}")
+        try:
+            raw = self.rfile.read(length)
+        except OSError:  # the socket timed out: the client sent less than it announced
+            raise SubmissionError(408, f"the body did not arrive: {length} bytes were announced") from None
+        if len(raw) < length:
+            raise SubmissionError(400, f"the body has {len(raw)} of the {length} bytes announced")
+        self.close_connection = not keep_open
         if not raw:
             return {}
         try:
             return json.loads(raw)
+        except RecursionError:
+            raise SubmissionError(400, "the body is nested too deeply to be an answer") from None
         except ValueError:
             raise SubmissionError(400, "the body is not valid JSON") from None
+
+    def _same_site(self) -> Optional[str]:
+        """Why the request must be refused as coming from elsewhere (None: it comes from the page's own site)."""
+        host_text = self.headers.get("Host") or ""
+        host, port = _split_host(host_text)
+        if self.server.loopback_only and not (is_loopback(host) and port in (None, self.server.server_address[1])):
+            return f"the Host header {host_text!r} does not name this machine: open the URL rankrl printed"
+        origin = self.headers.get("Origin")
+        if origin is not None and origin.rstrip("/").lower() != f"http://{host_text.strip().lower()}":
+            return f"a request from another site ({origin!r}) is refused"
+        if (self.headers.get("Sec-Fetch-Site") or "").lower() == "cross-site":
+            return "a request from another site is refused"
+        return None
 
     def _route(self) -> tuple[str, dict[str, list[str]]] | None:
         parts = urlsplit(self.path)
         query = parse_qs(parts.query)
+        elsewhere = self._same_site()
+        if elsewhere is not None:
+            self._error(HTTPStatus.FORBIDDEN, elsewhere)
+            return None
         if not self._authorized(query):
             self._error(HTTPStatus.FORBIDDEN, "missing or wrong token: open the URL rankrl printed when it started")
             return None
@@ -153,13 +210,19 @@ class _Handler(BaseHTTPRequestHandler):
         self._handle(self._post)
 
     def _handle(self, action: Callable[[str, dict[str, list[str]]], None]) -> None:
-        routed = self._route()
-        if routed is None:
-            return
         try:
-            action(*routed)
+            routed = self._route()
+            if routed is not None:
+                action(*routed)
         except SubmissionError as err:
             self._error(err.status, err.message)
+        except (ConnectionError, TimeoutError):  # the client went away: nobody to answer
+            self.close_connection = True
+        except Exception as err:  # noqa: BLE001 - a request must never end in a traceback
+            log.warning("labelling page: %s %s failed: %s: %s", self.command, urlsplit(self.path).path,
+                        type(err).__name__, err)
+            log.debug("the failure's traceback", exc_info=True)
+            self._error(HTTPStatus.INTERNAL_SERVER_ERROR, f"the server could not answer ({type(err).__name__})")
 
     def _get(self, path: str, query: dict[str, list[str]]) -> None:
         session = self.server.session
@@ -170,7 +233,7 @@ class _Handler(BaseHTTPRequestHandler):
             self._json(HTTPStatus.OK, session.snapshot())
         elif path == "/api/image":
             frame_text = (query.get("frame") or [""])[0]
-            if not frame_text.isdigit():
+            if not re.fullmatch(r"[0-9]{1,4}", frame_text):  # str.isdigit() takes "²", which int() refuses
                 raise SubmissionError(400, f"frame must be a frame number, got {frame_text!r}")
             jpeg = session.image((query.get("query") or [""])[0], int(frame_text))
             self._send(HTTPStatus.OK, jpeg, "image/jpeg")
@@ -210,6 +273,7 @@ class LabelServer:
         self._httpd = server_class((host, port), _Handler)
         self._httpd.session = session
         self._httpd.token = self.token
+        self._httpd.loopback_only = is_loopback(host)
         assets = load_assets()
         page, content_type = assets["/"]  # its script and style sheet need the token too
         assets["/"] = (page.replace(b"{{token}}", self.token.encode("ascii")), content_type)

@@ -173,8 +173,7 @@ class TeacherConfig:
     cache_dir: Optional[str] = None
     """Where the cache lives; default: inside the run directory."""
     max_unanswered_iterations: int = 3
-    """Stop training (resumable, after a checkpoint) when the teacher answered no query for this many
-    feedback iterations in a row: every one failed, was unusable or timed out.  0: never stop."""
+    """Stop training (resumable) after this many feedback iterations in a row in which the teacher answered no query; 0: never."""
     # --- human teacher ---
     host: str = "127.0.0.1"
     """Address the labelling page binds to: loopback by default; ``0.0.0.0`` exposes it to the network."""
@@ -183,6 +182,8 @@ class TeacherConfig:
     label_timeout_s: Optional[float] = 1800.0
     """Seconds the loop waits for the person's labels per feedback iteration; the queries still open
     then abstain (reason ``timeout``) and training goes on.  None waits as long as it takes."""
+    reask_skipped: bool = False
+    """Ask again the queries the person skipped in an earlier run (a "can't tell" stays answered)."""
 
 
 @dataclass
@@ -466,6 +467,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     timeout = t.label_timeout_s
     if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or timeout <= 0):
         raise ConfigError("teacher.label_timeout_s", timeout, "None (no limit) or a number of seconds > 0")
+    if not isinstance(t.reask_skipped, bool):
+        raise ConfigError("teacher.reask_skipped", t.reask_skipped, "true or false")
 
     r = cfg.reward
     _choice("reward.input", r.input, REWARD_INPUTS)

@@ -4,13 +4,16 @@ It renders frames from scripted and random episodes of a task (or reuses those o
 an earlier run, ``--frames-from DIR``), asks N queries of K frames, and writes::
 
     DIR/labels.jsonl       one JSON object per query (frames, answer or null + reason,
-                           true order, Kendall tau, tokens, latency, ...)
+                           true order, Kendall tau, tokens, latency, ...), page by page
     DIR/sheets/<id>.png    a contact sheet per query: the frames with the teacher's and the true order
     DIR/summary.json       the teacher's counters
     DIR/frames.npz         the frames and their progress, for ``--frames-from``
     DIR/teacher_cache/     the VLM's or the person's response cache (a rerun asks nothing again)
 
-and prints a summary table.  With ``--frames-from`` the queries of the earlier
+and prints a summary table.  The queries go to the teacher ``--page-size`` at a time
+(the labelling page shows each page as one batch), and ``labels.jsonl`` is written as
+each page is answered, so an interrupted run keeps every page it finished (and the
+cache every answer).  With ``--frames-from`` the queries of the earlier
 run's ``labels.jsonl`` are asked again (same kind and K), so a person and a VLM
 can be compared on the same frames.
 """
@@ -116,6 +119,8 @@ def teacher_config_from_args(args: argparse.Namespace) -> TeacherConfig:
         "host": args.host,
         "port": args.port,
     }
+    if args.reask_skipped:
+        cfg.reask_skipped = True
     for name, value in fields.items():
         if value is not None:
             setattr(cfg, name, value)
@@ -150,6 +155,9 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--model", help="model name (default: the TeacherConfig default)")
     p.add_argument("--k", type=int, default=4, help="frames per query (pair and rlvlmf use 2)")
     p.add_argument("--n", type=int, default=8, help="number of queries")
+    p.add_argument(
+        "--page-size", type=int, default=10, help="queries sent to the teacher at a time (one batch on the labelling page)"
+    )
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--image-size", type=int, default=300, help="side of the rendered frames (pixels)")
@@ -187,8 +195,9 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
         "--label-timeout",
         type=float,
         default=None,
-        help="human: seconds to wait for your labels (default 1800; 0: no limit); open queries then abstain",
+        help="human: seconds to wait for your labels per page (default 1800; 0: no limit); open queries then abstain",
     )
+    p.add_argument("--reask-skipped", action="store_true", help="human: ask again the queries you skipped in an earlier run")
     p.set_defaults(func=func)
     return p
 
@@ -198,6 +207,7 @@ def _validate(args: argparse.Namespace) -> int:
     for name, value, low in (
         ("--k", k, 2),
         ("--n", args.n, 1),
+        ("--page-size", args.page_size, 1),
         ("--image-size", args.image_size, 16),
         ("--episodes", args.episodes, 1),
         ("--stride", args.stride, 1),
@@ -301,7 +311,6 @@ def func(args: argparse.Namespace) -> int:
 
     from rankrl.buffer.frames import encode_jpeg
     from rankrl.teachers import Query, make_teacher
-    from rankrl.teachers.audit import true_ranking
 
     console = Console()
     task = env_config.task  # validate resolved it
@@ -334,62 +343,26 @@ def func(args: argparse.Namespace) -> int:
             )
             for query_id, g in groups
         ]
-        t1 = time.perf_counter()
-        results = teacher.answer(queries)
-        answer_s = time.perf_counter() - t1
+        answer_s, results = 0.0, []
+        with open(out / "labels.jsonl", "w") as f:
+            for start in range(0, len(queries), args.page_size):
+                page = queries[start : start + args.page_size]
+                t1 = time.perf_counter()
+                answered = teacher.answer(page)
+                answer_s += time.perf_counter() - t1
+                for q, r in zip(page, answered):
+                    f.write(json.dumps(label_row(q, r, pool)) + "\n")
+                    save_sheet(q, r, pool, out / "sheets")
+                f.flush()
+                results += answered
         counters = teacher.counters()
+        earlier = sum(r.cached for r in results)
+        done = f"done: {len(results)} labels written to {out / 'labels.jsonl'}"
+        if earlier:
+            done += f" ({earlier} of them answered earlier, {len(results) - earlier} now)"
+        teacher.finish(done)
     finally:
         teacher.close()
-
-    with open(out / "labels.jsonl", "w") as f:
-        for q, r in zip(queries, results):
-            g = q.uids
-            audit = r.audit or {}
-            row = {
-                "query_id": q.query_id,
-                "kind": q.kind,
-                "frame_ids": q.uids,
-                "frames": [
-                    {
-                        "id": int(j),
-                        "episode": int(pool.episode[j]),
-                        "step": int(pool.step[j]),
-                        "policy": pool.policy[j],
-                        "progress": float(pool.progress[j]),
-                    }
-                    for j in g
-                ],
-                "teacher_ranking": r.ranking if r.answered else None,
-                "tie": r.tie,
-                "reason": r.reason,
-                "abstained": r.abstained,
-                "discarded": r.discarded,
-                "true_ranking": true_ranking(q.progress),
-                "kendall_tau": audit.get("kendall_tau"),
-                "pairwise_accuracy": audit.get("pairwise_accuracy"),
-                "top1_accuracy": audit.get("top1_accuracy"),
-                "shown_order": r.shown_order,
-                "requests": r.requests,
-                "input_tokens": r.input_tokens,
-                "output_tokens": r.output_tokens,
-                "retries": r.retries,
-                "cost": r.cost,
-                "cached": r.cached,
-                "latency_s": r.latency_s,
-                "raw": r.raw,
-            }
-            f.write(json.dumps(row) + "\n")
-            tau = audit.get("kendall_tau")
-            title = f"{q.query_id}  tau={tau:.2f}" if tau is not None else f"{q.query_id}  {r.reason or 'no audit'}"
-            sheet = contact_sheet(
-                pool.frames[g],
-                q.progress,
-                r.ranking if r.answered else None,
-                true_ranking(q.progress),
-                title,
-                tile=min(200, pool.frames.shape[2]),
-            )
-            sheet.save(out / "sheets" / f"{q.query_id}.png")
 
     summary = {
         "task": task,
@@ -407,10 +380,67 @@ def func(args: argparse.Namespace) -> int:
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     console.print(summary_table(summary))
-    console.print(f"wrote {out / 'labels.jsonl'} and {len(queries)} contact sheets in {out / 'sheets'}")
+    console.print(f"{done}; {len(queries)} contact sheets in {out / 'sheets'}")
     if counters.get("budget_exhausted"):
         console.print("[yellow]the spend cap was reached: later queries were not sent[/yellow]")
     return 0
+
+
+def label_row(q: "Any", r: "Any", pool: FramePool) -> dict[str, Any]:
+    """The ``labels.jsonl`` line of query ``q`` and the teacher's result ``r``."""
+    from rankrl.teachers.audit import true_ranking
+
+    audit = r.audit or {}
+    return {
+        "query_id": q.query_id,
+        "kind": q.kind,
+        "frame_ids": q.uids,
+        "frames": [
+            {
+                "id": int(j),
+                "episode": int(pool.episode[j]),
+                "step": int(pool.step[j]),
+                "policy": pool.policy[j],
+                "progress": float(pool.progress[j]),
+            }
+            for j in q.uids
+        ],
+        "teacher_ranking": r.ranking if r.answered else None,
+        "tie": r.tie,
+        "reason": r.reason,
+        "abstained": r.abstained,
+        "discarded": r.discarded,
+        "true_ranking": true_ranking(q.progress),
+        "kendall_tau": audit.get("kendall_tau"),
+        "pairwise_accuracy": audit.get("pairwise_accuracy"),
+        "top1_accuracy": audit.get("top1_accuracy"),
+        "shown_order": r.shown_order,
+        "requests": r.requests,
+        "input_tokens": r.input_tokens,
+        "output_tokens": r.output_tokens,
+        "retries": r.retries,
+        "cost": r.cost,
+        "cached": r.cached,
+        "latency_s": r.latency_s,
+        "raw": r.raw,
+    }
+
+
+def save_sheet(q: "Any", r: "Any", pool: FramePool, folder: Path) -> None:
+    """The contact sheet of query ``q`` and result ``r``, as ``folder/<query id>.png``."""
+    from rankrl.teachers.audit import true_ranking
+
+    tau = (r.audit or {}).get("kendall_tau")
+    title = f"{q.query_id}  tau={tau:.2f}" if tau is not None else f"{q.query_id}  {r.reason or 'no audit'}"
+    sheet = contact_sheet(
+        pool.frames[q.uids],
+        q.progress,
+        r.ranking if r.answered else None,
+        true_ranking(q.progress),
+        title,
+        tile=min(200, pool.frames.shape[2]),
+    )
+    sheet.save(folder / f"{q.query_id}.png")
 
 
 def summary_table(summary: dict[str, Any]) -> "Any":

@@ -326,6 +326,9 @@ class Teacher(ABC):
     def load_state_dict(self, d: dict[str, Any]) -> None:
         self._tally.load_state_dict(d["tally"])
 
+    def finish(self, message: str) -> None:
+        """Tell whoever answers that the work is done (the human teacher's page shows ``message``; no-op by default)."""
+
     def close(self) -> None:
         """Release connections and threads (no-op by default)."""
 

@@ -85,6 +85,11 @@ class ResponseCache:
             Path(tmp).unlink(missing_ok=True)
             raise
 
+    def delete(self, key: str) -> None:
+        """Forget ``key``'s reply (nothing happens when there is none)."""
+        if self.directory is not None:
+            self._path(key).unlink(missing_ok=True)
+
     def __len__(self) -> int:
         if self.directory is None:
             return 0

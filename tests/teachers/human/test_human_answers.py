@@ -2,7 +2,7 @@
 
 import pytest
 
-from rankrl.teachers.human.answers import SubmissionError, parse_answer
+from rankrl.teachers.human.answers import SubmissionError, parse_answer, seconds_on_screen
 
 ORDER = [2, 0, 3, 1]  # frame j + 1 on the page is query position ORDER[j]
 
@@ -51,13 +51,30 @@ def test_skip_is_an_abstention():
     assert answer.abstained and answer.reason == "skip" and answer.ranking is None and answer.outcome == "skipped"
 
 
+@pytest.mark.parametrize("kind", ["rank", "pair", "rlvlmf"])
+def test_cant_tell_is_an_abstention_kept_apart_from_skip(kind):
+    answer = parse_answer({"query_id": "q", "cant_tell": True}, kind, ORDER if kind == "rank" else [0, 1])
+    assert answer.abstained and answer.ranking is None and not answer.tie
+    assert (answer.reason, answer.entered, answer.outcome) == ("cant_tell", "can't tell", "can't tell")
+
+
+@pytest.mark.parametrize("value", [-1, float("nan"), float("inf"), "3", True, [2]])
+def test_the_time_on_screen_is_a_number_of_seconds(value):
+    assert seconds_on_screen({"query_id": "q", "seconds": 2.5}) == 2.5 and seconds_on_screen({"query_id": "q"}) is None
+    with pytest.raises(SubmissionError) as err:
+        seconds_on_screen({"query_id": "q", "seconds": value})
+    assert err.value.status == 400 and "seconds must be a number >= 0" in err.value.message
+
+
 @pytest.mark.parametrize(
     ("payload", "kind", "words"),
     [
         ({"query_id": "q", "choice": "left"}, "rank", "is a rank query: send 'ranking'"),
         ({"query_id": "q", "ranking": [1, 2]}, "pair", "is a pair query: send 'choice'"),
         ({"query_id": "q", "choice": "up"}, "pair", "choice must be one of ['left', 'right', 'equal']"),
-        ({"query_id": "q"}, "rank", "send exactly one of 'ranking' or 'skip'"),
+        ({"query_id": "q"}, "rank", "send exactly one of 'ranking', 'skip' or 'cant_tell', got none"),
+        ({"query_id": "q", "skip": True, "cant_tell": True}, "pair", "send exactly one of 'choice', 'skip' or"),
+        ({"query_id": "q", "cant_tell": 1}, "rank", "cant_tell must be true"),
         ({"query_id": "q", "ranking": [1, 2, 3, 4], "skip": True}, "rank", "send exactly one"),
         ({"query_id": "q", "skip": "yes"}, "rank", "skip must be true"),
     ],

@@ -2,6 +2,7 @@
 
 import json
 import os
+import signal
 import subprocess
 import sys
 
@@ -79,3 +80,36 @@ def test_frames_from_must_hold_frames_of_the_task(tmp_path, capsys):
     assert main(["label", "--task", "door-close", "--frames-from", str(saved), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "--task" in err and "drawer-open-v3" in err
+
+
+def test_ctrl_c_keeps_every_answer_and_the_rerun_asks_only_the_rest(tmp_path):
+    out = tmp_path / "me"
+    # door-close: the scripted episode moves the door, so the four queries show four different frame sets
+    args = ["--task", "door-close", "--k", "3", "--n", "4", "--page-size", "2", "--out", str(out), *SMALL]
+    proc = start_label(*args)
+    client = PageClient(read_url(proc))
+    first = client.wait_open(2, timeout=60)  # the first page of two queries
+    for query in first["queries"]:
+        assert client.post("/api/answer", {"query_id": query["query_id"], "ranking": [3, 1, 2]})[0] == 200
+    assert client.post("/api/send")[0] == 200
+    second = client.wait_open(2)
+    assert [q["query_id"] for q in second["queries"]] != [q["query_id"] for q in first["queries"]]
+    assert [r["raw"] for r in rows(out)] == ["3 > 1 > 2"] * 2  # labels.jsonl holds the page already answered
+    assert client.post("/api/answer", {"query_id": second["queries"][0]["query_id"], "skip": True})[0] == 200
+    proc.send_signal(signal.SIGINT)  # one answer of the second page given, not sent
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and stderr.strip().splitlines()[-1] == "interrupted", stderr
+
+    proc = start_label(*args)
+    client = PageClient(read_url(proc))
+    state = client.wait_open(1, timeout=60)  # only the one nobody answered
+    assert state["queries"][0]["query_id"] == second["queries"][1]["query_id"] and state["earlier"] == 3
+    assert client.post("/api/answer", {"query_id": state["queries"][0]["query_id"], "ranking": [1, 2, 3]})[0] == 200
+    assert client.post("/api/send")[0] == 200
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 0, stderr
+    done = f"done: 4 labels written to {out / 'labels.jsonl'} (3 of them answered earlier, 1 now)"
+    assert done in " ".join(stdout.split())  # the console wraps long lines
+    labelled = rows(out)
+    assert [r["raw"] for r in labelled] == ["3 > 1 > 2", "3 > 1 > 2", "skip", "1 > 2 > 3"]
+    assert [r["cached"] for r in labelled] == [True, True, True, False]

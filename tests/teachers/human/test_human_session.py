@@ -115,3 +115,58 @@ def test_wait_sent_wakes_when_the_page_sends(session):
     session.send()
     waiter.join(5)
     assert woke == [True]
+
+
+def test_each_answer_is_handed_over_as_it_is_given_and_an_undo_takes_it_back():
+    given, undone = [], []
+    clock = FakeClock()
+    session = LabelSession("door-close-v3", "close the door", clock=clock,
+                           on_answer=lambda a, answer, latency: given.append((a.query_id, answer.entered, latency)),
+                           on_undo=lambda a: undone.append(a.query_id))
+    session.post([asked("a"), asked("b")], deadline=None)
+    clock.now = 102.0
+    session.submit({"query_id": "a", "ranking": [2, 1, 3]})
+    assert given == [("a", "2 > 1 > 3", 2.0)]  # before any Send: a crash now loses nothing
+    session.undo()
+    assert undone == ["a"]
+
+    def refuse(*_):
+        raise SubmissionError(500, "the answer could not be saved")
+
+    session._on_answer = refuse
+    assert refused(session.submit, {"query_id": "a", "ranking": [1, 2, 3]}) == (500, "the answer could not be saved")
+    assert session.open_count() == 2  # an answer that could not be saved was not taken
+
+
+def test_latency_is_the_time_on_screen_and_the_page_gets_a_rate(session):
+    session.post([asked("a"), asked("b"), asked("c")], deadline=None)
+    session.clock.now = 150.0
+    session.submit({"query_id": "a", "ranking": [1, 2, 3]})  # 50 s after the batch was posted
+    session.clock.now = 160.0
+    session.undo()
+    session.clock.now = 163.0
+    session.submit({"query_id": "a", "ranking": [3, 2, 1]})  # answered again 3 s after the undo
+    session.clock.now = 190.0
+    session.submit({"query_id": "b", "skip": True, "seconds": 2.5})  # the page measured it (a tab left hidden)
+    assert refused(session.submit, {"query_id": "c", "skip": True, "seconds": -1})[0] == 400
+    assert session.snapshot()["per_minute"] == round(60 * 2 / 5.5, 2)
+    session.submit({"query_id": "c", "cant_tell": True})
+    closed = session.close_batch()
+    assert closed.latency_s == {"a": 3.0, "b": 2.5, "c": 0.0}  # c: shown since b was answered, at 190
+    assert session.snapshot()["totals"] == {"label": 1, "skipped": 1, "can't tell": 1}
+
+
+def test_the_session_ends_with_a_last_word_for_the_page(session):
+    assert session.snapshot()["done"] is None and session.snapshot()["state"] == "idle"
+    session.note_earlier(2)
+    session.finish("done: 3 labels written to out/labels.jsonl")
+    assert session.wait_finish_seen(5.0) is False  # no page ever asked: nobody to wait for
+    state = session.snapshot()
+    assert state["state"] == "done" and state["done"] == "done: 3 labels written to out/labels.jsonl"
+    assert state["earlier"] == 2
+    assert session.wait_finish_seen(5.0) is False  # a script's snapshot is not a page's
+    session.snapshot(by_page=True)
+    assert session.wait_finish_seen(5.0) is True
+    session.finish("done again")
+    session.clock.now += 10  # the page last asked 10 s ago: it is gone, nobody waits for it
+    assert session.wait_finish_seen(5.0) is False

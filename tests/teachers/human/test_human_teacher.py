@@ -151,3 +151,47 @@ def test_rankrl_train_takes_the_human_teachers_settings():
     args, extra = make_parser().parse_known_args(argv)
     cfg = build_train_config(args, extra)
     assert (cfg.teacher.kind, cfg.teacher.host, cfg.teacher.port, cfg.teacher.label_timeout_s) == ("human", "127.0.0.1", 8123, 600.0)
+
+
+def test_every_answer_is_saved_as_given_so_an_interruption_loses_none(human_teacher, tmp_path):
+    cache = tmp_path / "teacher_cache"
+    queries = [frame_query("q0", 3), frame_query("q1", 2, "pair"), frame_query("q2", 4)]  # three cache keys
+    first = human_teacher(cache_dir=cache, label_timeout_s=3.0)  # the person gives up (or Ctrl-C) before Send
+    waiting = Answering(first, queries)
+    client = PageClient(first.url)
+    client.wait_open(3)
+    assert client.post("/api/answer", {"query_id": "q0", "ranking": [3, 1, 2], "seconds": 4.0})[0] == 200
+    assert client.post("/api/answer", {"query_id": "q1", "skip": True})[0] == 200
+    assert client.post("/api/answer", {"query_id": "q2", "ranking": [1, 2, 3, 4]})[0] == 200
+    assert len(first.cache) == 3
+    assert client.post("/api/undo")[0] == 200  # an undone answer is forgotten at once
+    assert len(first.cache) == 2
+
+    again = human_teacher(cache_dir=cache)  # the rerun, while the first still waits: only q2 is asked
+    resumed = Answering(again, queries)
+    page = PageClient(again.url)
+    state = page.wait_open(1)
+    assert [q["query_id"] for q in state["queries"]] == ["q2"] and state["earlier"] == 2
+    assert page.post("/api/answer", {"query_id": "q2", "choice": "x"})[0] == 400
+    assert page.post("/api/answer", {"query_id": "q2", "ranking": [2, 1, 3, 4]})[0] == 200
+    assert page.post("/api/send")[0] == 200
+    q0, q1, q2 = resumed.join()
+    assert q0.cached and q0.raw == "3 > 1 > 2" and q0.latency_s == 4.0  # the time it was on screen, kept
+    assert q1.cached and q1.reason == "skip" and not q2.cached and q2.raw == "2 > 1 > 3 > 4"
+    timed_out = waiting.join(10)[2]
+    assert timed_out.reason == "timeout"
+
+
+def test_skipped_queries_are_asked_again_on_request_and_cant_tell_is_kept(human_teacher, tmp_path):
+    cache = tmp_path / "teacher_cache"
+    queries = [frame_query("q0", 3), frame_query("q1", 4), frame_query("q2", 2, "pair")]
+    label_by_http(human_teacher(cache_dir=cache), queries, [{"skip": True}, {"cant_tell": True}, {"choice": "left"}])
+    assert [r.cached for r in human_teacher(cache_dir=cache).answer(queries)] == [True] * 3  # asks nothing
+
+    reasking = human_teacher(cache_dir=cache, reask_skipped=True)
+    skipped, cant_tell, left = label_by_http(reasking, queries, [{"ranking": [2, 3, 1]}])  # only q0 is shown
+    assert not skipped.cached and skipped.raw == "2 > 3 > 1"
+    assert cant_tell.cached and cant_tell.abstained and cant_tell.reason == "cant_tell"
+    assert left.cached and left.answered
+    assert reasking.session.snapshot()["earlier"] == 2
+    assert [r.cached for r in human_teacher(cache_dir=cache, reask_skipped=True).answer(queries)] == [True] * 3

@@ -7,18 +7,25 @@ The page numbers a query's frames 1..K in the order it shows them (the teacher's
   number exactly once, best first;
 * ``{"query_id": "...", "choice": "left" | "right" | "equal"}``: a ``pair`` or
   ``rlvlmf`` query (left is frame 1);
-* ``{"query_id": "...", "skip": true}``: any query; an abstention (reason ``skip``).
+* ``{"query_id": "...", "skip": true}``: any query; an abstention (reason ``skip``): not
+  now, ask later (a resume with ``teacher.reask_skipped`` asks it again);
+* ``{"query_id": "...", "cant_tell": true}``: any query; an abstention (reason
+  ``cant_tell``): the person looked and cannot order the frames, a judgement that stays.
 
+Each may add ``"seconds"``: how long the query was on screen (the page measures it).
 Anything else is refused with a :class:`SubmissionError` whose message names what
 is wrong and what is expected.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional, Sequence
 
 CHOICES = ("left", "right", "equal")
+ABSTENTIONS = {"skip": ("skip", "skip"), "cant_tell": ("can't tell", "cant_tell")}
+"""Submission field -> (what the page shows as entered, the abstention's reason)."""
 
 
 class SubmissionError(Exception):
@@ -54,9 +61,11 @@ class Answer:
 
     @property
     def outcome(self) -> str:
-        """One word for the page's list of labels: label, tie, no preference or skipped."""
+        """One word for the page's list of labels: label, tie, no preference, skipped or can't tell."""
         if self.reason == "skip":
             return "skipped"
+        if self.reason == "cant_tell":
+            return "can't tell"
         if self.abstained:
             return "no preference"
         return "tie" if self.tie else "label"
@@ -110,19 +119,34 @@ def parse_answer(payload: Mapping[str, Any], kind: str, shown_order: Sequence[in
         SubmissionError: (400) the payload is not a valid answer for this query.
     """
     query_id = str(payload.get("query_id"))
-    fields = [name for name in ("ranking", "choice", "skip") if name in payload]
+    fields = [name for name in ("ranking", "choice", *ABSTENTIONS) if name in payload]
     expected = "ranking" if kind == "rank" else "choice"
     if len(fields) != 1:
         raise SubmissionError(
-            400, f"query {query_id}: send exactly one of {expected!r} or 'skip', got {fields or 'neither'}"
+            400, f"query {query_id}: send exactly one of {expected!r}, 'skip' or 'cant_tell', got {fields or 'none'}"
         )
     field = fields[0]
-    if field == "skip":
-        if payload["skip"] is not True:
-            raise SubmissionError(400, f"query {query_id}: skip must be true, got {payload['skip']!r}")
-        return Answer(query_id, None, "skip", abstained=True, reason="skip")
+    if field in ABSTENTIONS:
+        if payload[field] is not True:
+            raise SubmissionError(400, f"query {query_id}: {field} must be true, got {payload[field]!r}")
+        entered, reason = ABSTENTIONS[field]
+        return Answer(query_id, None, entered, abstained=True, reason=reason)
     if field != expected:
         raise SubmissionError(400, f"query {query_id} is a {kind} query: send {expected!r} (or 'skip'), not {field!r}")
     if kind == "rank":
         return _ranking(query_id, payload["ranking"], shown_order)
     return _choice(query_id, kind, payload["choice"], shown_order)
+
+
+def seconds_on_screen(payload: Mapping[str, Any]) -> Optional[float]:
+    """The submission's ``seconds`` (how long the query was on screen), or None when it has none.
+
+    Raises:
+        SubmissionError: (400) ``seconds`` is not a finite number >= 0.
+    """
+    value = payload.get("seconds")
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise SubmissionError(400, f"seconds must be a number >= 0 (the time on screen), got {value!r}")
+    return float(value)

@@ -230,7 +230,8 @@ class _Handler(BaseHTTPRequestHandler):
             body, content_type = self.server.assets[path]
             self._send(HTTPStatus.OK, body, content_type)
         elif path == "/api/state":
-            self._json(HTTPStatus.OK, session.snapshot())
+            # browsers mark their fetches (Sec-Fetch-Mode); a script's one-off request is no page that polls
+            self._json(HTTPStatus.OK, session.snapshot(by_page="Sec-Fetch-Mode" in self.headers))
         elif path == "/api/image":
             frame_text = (query.get("frame") or [""])[0]
             if not re.fullmatch(r"[0-9]{1,4}", frame_text):  # str.isdigit() takes "²", which int() refuses

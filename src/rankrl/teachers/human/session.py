@@ -1,13 +1,20 @@
 """The state between the labelling page and the waiting teacher: one batch of queries at a time.
 
-The teacher posts a batch (one feedback iteration's queries), then waits.  The
-page reads :meth:`LabelSession.snapshot`, shows the open queries one by one and
-submits an answer (or a skip) per query.  Answers stay *pending* until the person
-sends the batch, so the last one can be undone; sending wakes the teacher.  When
-the teacher stops waiting (sent, or timed out) it closes the batch: pending
+The teacher posts a batch (one feedback iteration's queries, or a page of ``rankrl
+label``'s), then waits.  The page reads :meth:`LabelSession.snapshot`, shows the
+open queries one by one and submits an answer (or a skip) per query.  Each answer
+is handed to ``on_answer`` as it is given (the teacher saves it at once, so a crash
+or a Ctrl-C loses none), and stays *pending* until the person sends the batch, so
+the last one can be undone (``on_undo`` then forgets it); sending wakes the teacher.
+When the teacher stops waiting (sent, or timed out) it closes the batch: pending
 answers count as given, queries still open are returned as unanswered, and every
-query id of the batch is closed, so a late or replayed submission is refused
-(409) instead of being stored twice.
+query id of the batch is closed, so a late or replayed submission is refused (409)
+instead of being stored twice.  :meth:`LabelSession.finish` ends the session with a
+last message for the page ("done: ...").
+
+Each answer's latency is the time its query was on screen: the ``seconds`` the page
+measured, or else the time since the page last changed what it shows (the batch
+posted, the previous answer, an undo).
 
 All methods are thread-safe: the HTTP server calls them from its threads.
 """
@@ -21,10 +28,12 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Optional
 
 from rankrl.teachers.base import Query
-from rankrl.teachers.human.answers import Answer, SubmissionError, parse_answer
+from rankrl.teachers.human.answers import Answer, SubmissionError, parse_answer, seconds_on_screen
 
 HISTORY_SHOWN = 30
 """How many of the earlier batches' labels the page lists."""
+PAGE_GONE_S = 2.0
+"""A page that has not asked for the state for this long is taken to be closed."""
 
 
 @dataclass
@@ -50,7 +59,7 @@ class AskedQuery:
 @dataclass
 class _Batch:
     asked: dict[str, AskedQuery]
-    posted_at: float
+    changed_at: float  # when the page last got something new to show: posted, answered, undone
     deadline: Optional[float]
     answers: dict[str, Answer] = field(default_factory=dict)
     latency_s: dict[str, float] = field(default_factory=dict)
@@ -60,10 +69,16 @@ class _Batch:
 
 @dataclass
 class ClosedBatch:
-    """What a batch produced: the answers given (sent or pending) and their latencies (seconds from posting)."""
+    """What a batch produced: the answers given (sent or pending) and their latencies (seconds on screen)."""
 
     answers: dict[str, Answer]
     latency_s: dict[str, float]
+
+
+AnswerHook = Callable[[AskedQuery, Answer, float], None]
+"""Receives each answer as it is given, with its latency; raising refuses the answer."""
+UndoHook = Callable[[AskedQuery], None]
+"""Receives the query whose answer was withdrawn."""
 
 
 class LabelSession:
@@ -75,10 +90,20 @@ class LabelSession:
         clock: monotonic seconds (tests pass a fake one).
     """
 
-    def __init__(self, task: str, description: str, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        task: str,
+        description: str,
+        clock: Callable[[], float] = time.monotonic,
+        *,
+        on_answer: Optional[AnswerHook] = None,
+        on_undo: Optional[UndoHook] = None,
+    ):
         self.task = task
         self.description = description
         self._clock = clock
+        self._on_answer = on_answer
+        self._on_undo = on_undo
         self._cond = threading.Condition()
         self._batch: Optional[_Batch] = None
         self._batches = 0
@@ -86,6 +111,11 @@ class LabelSession:
         self._closed: dict[str, str] = {}  # query id -> why it no longer takes answers
         self._history: list[dict[str, str]] = []
         self._totals: Counter = Counter()
+        self._earlier = 0  # answers given in an earlier session, reused instead of asked
+        self._timed = [0, 0.0]  # answers given here, and their seconds on screen
+        self._done: Optional[str] = None
+        self._done_seen = False
+        self._polled_at: Optional[float] = None
 
     # ------------------------------------------------------------------ the teacher's side
 
@@ -116,6 +146,34 @@ class LabelSession:
         """Block until the person sends the batch, at most ``timeout`` seconds; True when sent."""
         with self._cond:
             return self._cond.wait_for(lambda: self._batch is None or self._batch.sent, timeout)
+
+    def note_earlier(self, n: int) -> None:
+        """Count ``n`` more answers reused from an earlier session (the page says how many)."""
+        with self._cond:
+            self._earlier += n
+            if n:
+                self._changed()
+
+    def finish(self, message: str) -> None:
+        """End the session: the page shows ``message`` (e.g. "done: 8 labels written to ...") from now on."""
+        with self._cond:
+            self._done = message
+            self._done_seen = False
+            self._changed()
+
+    def done_message(self) -> Optional[str]:
+        """:meth:`finish`'s message, or None before it."""
+        with self._cond:
+            return self._done
+
+    def wait_finish_seen(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s for a browser's page to fetch the state after :meth:`finish`; at once when
+        none asked for it lately (nobody is there to see it).  True when it was seen."""
+        with self._cond:
+            polled = self._polled_at
+            if polled is None or self._clock() - polled > PAGE_GONE_S:
+                return self._done_seen
+            return self._cond.wait_for(lambda: self._done_seen, timeout)
 
     def open_count(self) -> int:
         """Queries of the batch that still have no answer (0 without a batch)."""
@@ -179,9 +237,17 @@ class LabelSession:
                     409, f"query {query_id} is already answered ({batch.answers[query_id].entered}): undo it to change it"
                 )
             answer = parse_answer(payload, asked.query.kind, asked.shown_order)
+            seconds = seconds_on_screen(payload)
+            now = self._clock()
+            latency = seconds if seconds is not None else now - batch.changed_at
+            if self._on_answer is not None:
+                self._on_answer(asked, answer, latency)  # saved before it counts as given
             batch.answers[query_id] = answer
-            batch.latency_s[query_id] = self._clock() - batch.posted_at
+            batch.latency_s[query_id] = latency
             batch.given.append(query_id)
+            batch.changed_at = now
+            self._timed[0] += 1
+            self._timed[1] += latency
             self._changed()
             return answer
 
@@ -195,9 +261,14 @@ class LabelSession:
             batch = self._batch
             if batch is None or batch.sent or not batch.given:
                 raise SubmissionError(409, "nothing to undo: no answer is waiting to be sent")
-            query_id = batch.given.pop()
+            query_id = batch.given[-1]
+            if self._on_undo is not None:
+                self._on_undo(batch.asked[query_id])
+            batch.given.pop()
             del batch.answers[query_id]
-            del batch.latency_s[query_id]
+            self._timed[0] -= 1
+            self._timed[1] -= batch.latency_s.pop(query_id)
+            batch.changed_at = self._clock()
             self._changed()
             return query_id
 
@@ -232,10 +303,19 @@ class LabelSession:
                 raise SubmissionError(404, f"query {query_id} has frames 1 to {len(asked.shown_order)}, not {number}")
             return asked.query.jpegs[asked.shown_order[number - 1]]
 
-    def snapshot(self) -> dict[str, Any]:
-        """Everything the page shows, as JSON-ready values (no image bytes, no paths, no token)."""
+    def snapshot(self, *, by_page: bool = False) -> dict[str, Any]:
+        """Everything the page shows, as JSON-ready values (no image bytes, no paths, no token).
+
+        ``by_page``: a browser's page asked (it polls): :meth:`wait_finish_seen` waits for such a one.
+        """
         with self._cond:
+            if by_page:
+                self._polled_at = self._clock()
+                if self._done is not None and not self._done_seen:
+                    self._done_seen = True
+                    self._cond.notify_all()
             batch = self._batch
+            count, seconds = self._timed
             out: dict[str, Any] = {
                 "version": self._version,
                 "task": self.task,
@@ -248,8 +328,13 @@ class LabelSession:
                 "pending": [],
                 "history": self._history[-HISTORY_SHOWN:][::-1],
                 "totals": dict(self._totals),
+                "earlier": self._earlier,
+                "per_minute": round(60.0 * count / seconds, 2) if count and seconds > 0 else None,
+                "done": self._done,
             }
             if batch is None:
+                if self._done is not None:
+                    out["state"] = "done"
                 return out
             if batch.deadline is not None:
                 out["seconds_left"] = max(0.0, batch.deadline - self._clock())

@@ -7,11 +7,15 @@ them and send the batch.  Queries still open then abstain with reason
 the VLM teacher uses, with the same task text a VLM gets.
 
 Every answer (a skip too) goes into the same response cache as a VLM's replies,
-keyed on the text and the images as shown, so a resumed or repeated run never
-asks the person the same query twice; timed-out queries are not cached.
+keyed on the text and the images as shown, the moment it is given (an undo takes
+it out again), so a crash or a Ctrl-C loses no answer, and a resumed or repeated
+run never asks the person the same query twice; the page says how many answers
+came from earlier.  With ``reask_skipped`` the skipped ones are asked again (a
+"can't tell" is an answer and stays).  Timed-out queries are not cached.
 ``requests`` counts the person's judgements (1 per answer or skip, replayed from
 the cache like a VLM's usage); tokens and cost stay 0.  ``max_requests`` caps the
-judgements, as it caps a VLM's requests.
+judgements, as it caps a VLM's requests.  ``latency_s`` is the time the query was
+on screen.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from rankrl.config import TeacherConfig
 from rankrl.errors import ConfigError
 from rankrl.teachers.base import Query, Teacher, TeacherResult
 from rankrl.teachers.cache import ResponseCache, request_key
-from rankrl.teachers.human.answers import Answer
+from rankrl.teachers.human.answers import Answer, SubmissionError
 from rankrl.teachers.human.server import LabelServer
 from rankrl.teachers.human.session import AskedQuery, LabelSession
 from rankrl.teachers.prompts import PromptSet, load_prompts
@@ -37,6 +41,10 @@ log = logging.getLogger(__name__)
 
 STATUS_EVERY_S = 1.0
 """How often the waiting teacher refreshes its status line (the countdown)."""
+LAST_WORD_S = 1.5
+"""At the end, how long the server waits for an open page to fetch the last message ("done: ...")."""
+ENDED = "The labelling session has ended."
+"""The page's last message when nobody said more (:meth:`HumanTeacher.finish`)."""
 
 
 def _clock_text(seconds: float) -> str:
@@ -84,7 +92,10 @@ class HumanTeacher(Teacher):
         self._lock = threading.Lock()
         self._judgements = 0
         self._refused_for_budget = False
-        self.session = LabelSession(task, self.prompts.description(task), clock=clock)
+        self._keys: dict[str, str] = {}  # cache key of each query of the open batch
+        self.session = LabelSession(
+            task, self.prompts.description(task), clock=clock, on_answer=self._save, on_undo=self._forget
+        )
         try:
             self.server = LabelServer(self.session, config.host, config.port).start()
         except OSError as err:
@@ -125,7 +136,15 @@ class HumanTeacher(Teacher):
             self._judgements = int(d.get("judgements", 0))
             self._refused_for_budget = bool(d.get("refused_for_budget", False))
 
+    def finish(self, message: str) -> None:
+        """Show ``message`` on the page as the session's last word (e.g. "done: 8 labels written to ...")."""
+        self.session.finish(message)
+
     def close(self) -> None:
+        """End the session (the page shows :meth:`finish`'s message, or that it ended), then stop serving."""
+        if self.session.done_message() is None:
+            self.session.finish(ENDED + (" Every answer given was saved." if self.cache.enabled else ""))
+        self.session.wait_finish_seen(LAST_WORD_S)
         self.server.close()
 
     def _answer(self, queries: list[Query]) -> list[TeacherResult]:
@@ -138,7 +157,7 @@ class HumanTeacher(Teacher):
             asked = self._asked(query)
             key = self._cache_key(asked) if self.cache.enabled else ""
             hit = self.cache.get(key) if key else None
-            if hit is not None and isinstance(hit.get("answer"), dict):
+            if hit is not None and isinstance(hit.get("answer"), dict) and not self._ask_again(hit["answer"]):
                 results[query.query_id] = self._from_cache(asked, hit)
             elif allowed is not None and len(to_ask) >= allowed:
                 results[query.query_id] = TeacherResult(query.query_id, abstained=True, reason="budget")
@@ -148,9 +167,13 @@ class HumanTeacher(Teacher):
                     self._refused_for_budget = True
             else:
                 to_ask.append((asked, key))
+        self.session.note_earlier(sum(r.cached for r in results.values()))
         if to_ask:
             results.update(self._ask(to_ask))
         return [results[q.query_id] for q in queries]
+
+    def _ask_again(self, stored: dict[str, Any]) -> bool:
+        return self.config.reask_skipped and stored.get("reason") == "skip"
 
     # ------------------------------------------------------------------ asking the person
 
@@ -165,6 +188,7 @@ class HumanTeacher(Teacher):
     def _ask(self, to_ask: list[tuple[AskedQuery, str]]) -> dict[str, TeacherResult]:
         timeout = self.config.label_timeout_s
         deadline = None if timeout is None else self._clock() + timeout
+        self._keys = {asked.query_id: key for asked, key in to_ask if key}
         self.session.post([asked for asked, _ in to_ask], deadline)
         log.info("waiting for the person's labels of %d queries on the labelling page", len(to_ask))
         try:
@@ -175,19 +199,17 @@ class HumanTeacher(Teacher):
                 self._report_waiting(deadline)
         finally:
             closed = self.session.close_batch()
+            self._keys = {}
             self._report_status(None)
         results: dict[str, TeacherResult] = {}
-        for asked, key in to_ask:
+        for asked, _ in to_ask:
             answer = closed.answers.get(asked.query_id)
             if answer is None:
                 results[asked.query_id] = TeacherResult(asked.query_id, abstained=True, reason="timeout")
                 continue
             with self._lock:
                 self._judgements += 1
-            result = self._result(asked, answer, closed.latency_s[asked.query_id])
-            if key:
-                self.cache.put(key, self._cache_value(asked, answer, result.latency_s))
-            results[asked.query_id] = result
+            results[asked.query_id] = self._result(asked, answer, closed.latency_s[asked.query_id])
         timed_out = sum(r.reason == "timeout" for r in results.values())
         if timed_out:
             log.warning("%d of %d queries got no label in time: they abstain (timeout)", timed_out, len(to_ask))
@@ -221,6 +243,21 @@ class HumanTeacher(Teacher):
         )
 
     # ------------------------------------------------------------------ cache
+
+    def _save(self, asked: AskedQuery, answer: Answer, latency_s: float) -> None:
+        """Cache an answer the moment it is given (the session calls this before it counts it)."""
+        key = self._keys.get(asked.query_id)
+        if not key:
+            return
+        try:
+            self.cache.put(key, self._cache_value(asked, answer, latency_s))
+        except OSError as err:
+            raise SubmissionError(500, f"the answer could not be saved ({err.strerror or err}): it was not taken") from None
+
+    def _forget(self, asked: AskedQuery) -> None:
+        key = self._keys.get(asked.query_id)
+        if key:
+            self.cache.delete(key)
 
     def _cache_key(self, asked: AskedQuery) -> str:
         # What the person was shown, in the order shown: the same query shown the same way hits.

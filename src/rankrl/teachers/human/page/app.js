@@ -9,9 +9,14 @@ let snapshot = null;       // the last /api/state
 let fetchedAt = 0;         // when it arrived (performance.now())
 let renderedKey = "";      // what the query card shows now (re-rendered only when it changes)
 let busy = false;          // a POST is in flight
+let serverGone = false;    // the last refresh got no answer
 const orders = new Map();  // query id -> frame numbers (1..K) in the order the row shows, best first
 const typed = new Map();   // query id -> frame numbers typed so far, best first
-let drag = null;           // {tile, queryId, pointerId} while a frame is dragged
+const before = new Map();  // query id -> the row's order before the first key was typed (Backspace returns to it)
+const dragged = new Set(); // query ids whose row was put in order by dragging: the row is the ranking
+let press = null;          // {tile, queryId, pointerId, x, y, moved} from pointerdown to pointerup
+const DRAG_PX = 6;         // a press that moves less is a click: it enlarges the frame
+const onScreen = { queryId: null, seconds: 0, since: null };  // how long the current query has been shown
 
 const $ = (id) => document.getElementById(id);
 
@@ -58,12 +63,30 @@ async function refresh() {
   try {
     snapshot = await api("GET", "api/state");
     fetchedAt = performance.now();
+    serverGone = false;
     render();
   } catch (err) {
-    const status = $("status");
-    status.textContent = "The labelling server is not answering (the run may have ended): " + err.message;
-    status.classList.add("offline");
+    if (!serverGone) showGone();
+    serverGone = true;
   }
+}
+
+// The server stopped (the run or `rankrl label` ended, or was interrupted): nothing shown may
+// still look open or pending.  Its last word ("done: ...") stays when the page got it.
+function showGone() {
+  const status = $("status");
+  status.classList.add("offline");
+  const done = snapshot && snapshot.done;
+  status.textContent = done
+    ? "The labelling server has stopped."
+    : "The labelling server has stopped (the run ended or was interrupted). Every answer you gave was saved.";
+  $("query").replaceChildren(el("p", { class: done ? "done" : "idle" }, done || "No queries are open."));
+  if (snapshot) {
+    snapshot = { ...snapshot, pending: [] };  // what was given is saved; nothing waits to be sent any more
+    renderLabels();
+  }
+  renderedKey = "gone";
+  stopClock();
 }
 
 async function post(path, body, done) {
@@ -105,17 +128,50 @@ function render() {
   renderLabels();
   const query = currentQuery();
   const key = [snapshot.batch, snapshot.state, query ? query.query_id : "-", snapshot.pending.length].join("|");
-  if (key !== renderedKey && !drag) {
+  if (key !== renderedKey && !press) {
     renderedKey = key;
     renderQueryCard(query);
+    startClock(query);
   }
 }
+
+// ------------------------------------------------------------------ time on screen
+
+function startClock(query) {
+  const id = query ? query.query_id : null;
+  if (id === onScreen.queryId) return;
+  onScreen.queryId = id;
+  onScreen.seconds = 0;
+  onScreen.since = id !== null && document.visibilityState === "visible" ? performance.now() : null;
+}
+
+function stopClock() {
+  if (onScreen.since !== null) onScreen.seconds += (performance.now() - onScreen.since) / 1000;
+  onScreen.since = null;
+}
+
+function secondsOnScreen() {
+  const running = onScreen.since === null ? 0 : (performance.now() - onScreen.since) / 1000;
+  return Math.round((onScreen.seconds + running) * 1000) / 1000;
+}
+
+document.addEventListener("visibilitychange", () => {
+  if (document.visibilityState === "visible") {
+    if (onScreen.queryId !== null && onScreen.since === null) onScreen.since = performance.now();
+  } else {
+    stopClock();
+  }
+});
 
 function renderStatus() {
   $("task-name").textContent = snapshot.task;
   $("description").textContent = `The goal is to ${snapshot.description}.`;
   const status = $("status");
   status.classList.remove("offline");
+  if (snapshot.state === "done") {
+    status.textContent = snapshot.done;
+    return;
+  }
   if (snapshot.state === "idle") {
     status.textContent = "No queries open: the training loop posts them here when it needs labels.";
     return;
@@ -138,12 +194,18 @@ function renderLabels() {
   const parts = [];
   for (const [name, one, many] of [["label", "label", "labels"], ["tie", "tie", "ties"],
     ["no preference", "no preference", "no preference"], ["skipped", "skipped", "skipped"],
-    ["timed out", "timed out", "timed out"]]) {
+    ["can't tell", "can't tell", "can't tell"], ["timed out", "timed out", "timed out"]]) {
     if (totals[name]) parts.push(`${totals[name]} ${totals[name] === 1 ? one : many}`);
   }
+  const extra = [];
+  if (snapshot.pending.length) extra.push(`${snapshot.pending.length} saved, not sent yet`);
+  if (snapshot.per_minute !== null) extra.push(`${snapshot.per_minute.toFixed(1)} labels per minute`);
+  if (snapshot.earlier) {
+    extra.push(`${snapshot.earlier} ${snapshot.earlier === 1 ? "answer" : "answers"} from earlier, not asked again`);
+  }
   $("totals").textContent = (parts.length ? "Stored: " + parts.join(", ") : "Nothing stored yet")
-    + (snapshot.pending.length ? ` · ${snapshot.pending.length} waiting to be sent` : "");
-  $("pending").replaceChildren(...snapshot.pending.map((p) => el("li", {}, `${p.query_id}: ${p.entered} (not sent yet)`)));
+    + extra.map((text) => " · " + text).join("");
+  $("pending").replaceChildren(...snapshot.pending.map((p) => el("li", {}, `${p.query_id}: ${p.entered} (saved, not sent yet)`)));
   $("history").replaceChildren(...snapshot.history.map((h) => el("li", {}, `${h.query_id}: ${h.entered} (${h.outcome})`)));
 }
 
@@ -153,6 +215,10 @@ function undoButton() {
 
 function renderQueryCard(query) {
   const card = $("query");
+  if (snapshot && snapshot.state === "done") {
+    card.replaceChildren(el("p", { class: "done" }, snapshot.done));
+    return;
+  }
   if (!snapshot || snapshot.state === "idle") {
     card.replaceChildren(el("p", { class: "idle" }, "Waiting for the next queries\u2026"));
     return;
@@ -177,39 +243,49 @@ function renderQueryCard(query) {
 
 function rankCard(query) {
   const row = el("div", { class: "row", id: "frames" });
-  row.style.setProperty("--k", query.k);
   for (const frame of orderOf(query)) {
     const tile = el("div", { class: "tile", "data-frame": String(frame) },
       el("img", { src: imageUrl(query.query_id, frame), alt: `frame ${frame}`, draggable: "false" }),
       el("span", { class: "badge" }, String(frame)),
       el("span", { class: "place" }, ""));
-    tile.addEventListener("pointerdown", (event) => startDrag(event, tile, query.query_id));
+    tile.addEventListener("pointerdown", (event) => startPress(event, tile, query.query_id));
     row.append(tile);
   }
   const keys = query.k <= 9 ? `press the frame numbers 1\u2013${query.k} from best to worst` : "drag them";
+  const submit = button("Submit ranking", "Enter", submitRanking, true);
+  submit.id = "submit";
   const nodes = [
     promptDetails(query.prompt[0]),
-    el("p", { class: "hint" }, `Order the ${query.k} frames best first (left = best): drag them, or ${keys}.`),
+    el("p", { class: "hint" }, `Order the ${query.k} frames best first (left = best): drag them, or ${keys}. `
+      + "Click a frame to enlarge it."),
     row,
     el("p", { class: "typed", id: "typed" }),
     el("div", { class: "buttons" },
-      button("Submit ranking", "Enter", submitRanking, true),
+      submit,
       button("Reset order", "Esc", () => resetOrder(query)),
-      button("Skip", "S", skip),
+      ...abstainButtons(),
       undoButton()),
   ];
   queueMicrotask(() => markPlaces(query));
   return nodes;
 }
 
+// Skip: not now (a resume can ask it again). Can't tell: looked, and the frames cannot be ordered.
+function abstainButtons() {
+  return [button("Skip", "S", skip), button("Can't tell", "C", cantTell)];
+}
+
 function pairCard(query) {
   const [before, between, after] = query.kind === "rlvlmf" ? query.prompt : [query.prompt[0], "", ""];
-  const tile = (frame, side) => el("div", { class: "tile fixed", "data-frame": String(frame) },
-    el("img", { src: imageUrl(query.query_id, frame), alt: `frame ${frame} (${side})`, draggable: "false" }),
-    el("span", { class: "badge" }, String(frame)),
-    el("div", { class: "caption" }, `Image ${frame} (${side})`));
+  const tile = (frame, side) => {
+    const node = el("div", { class: "tile fixed", "data-frame": String(frame) },
+      el("img", { src: imageUrl(query.query_id, frame), alt: `frame ${frame} (${side})`, draggable: "false" }),
+      el("span", { class: "badge" }, String(frame)),
+      el("div", { class: "caption" }, `Image ${frame} (${side})`));
+    node.addEventListener("click", () => enlarge(node));
+    return node;
+  };
   const row = el("div", { class: "row", id: "frames" }, tile(1, "left"));
-  row.style.setProperty("--k", 2);
   if (between) row.append(el("div", { class: "between" }, between));
   row.append(tile(2, "right"));
   const question = query.kind === "rlvlmf"
@@ -219,7 +295,7 @@ function pairCard(query) {
     button("Left is better", "\u2190", () => choose("left"), true),
     button("Equal", "=", () => choose("equal")),
     button("Right is better", "\u2192", () => choose("right"), true),
-    button("Skip", "S", skip),
+    ...abstainButtons(),
     undoButton());
   if (query.kind === "pair") {
     return [promptDetails(before), row, el("p", { class: "hint" }, question), buttonsRow];
@@ -237,19 +313,29 @@ function promptDetails(text) {
   return el("details", { class: "prompt" }, el("summary", {}, "The prompt a VLM gets"), text);
 }
 
+// Only an order the person gave counts: every frame typed, or the row dragged into order.  The
+// places are shown for the frames placed so far, so an untouched row claims no ranking.
+function isOrdered(query) {
+  return dragged.has(query.query_id) || (typed.get(query.query_id) || []).length === query.k;
+}
+
 function markPlaces(query) {
   const row = $("frames");
   if (!row) return;
   const done = typed.get(query.query_id) || [];
+  const all = dragged.has(query.query_id);
   row.querySelectorAll(".tile").forEach((tile, i) => {
-    tile.querySelector(".place").textContent = ordinal(i + 1);
-    tile.classList.toggle("placed", done.includes(Number(tile.dataset.frame)));
+    const placed = all || done.includes(Number(tile.dataset.frame));
+    tile.querySelector(".place").textContent = placed ? ordinal(i + 1) : "";
+    tile.classList.toggle("placed", placed);
   });
   const line = $("typed");
   if (line) {
     const blanks = Array(query.k - done.length).fill("_");
     line.textContent = done.length ? "typed: " + [...done, ...blanks].join(" > ") : "";
   }
+  const submit = $("submit");
+  if (submit) submit.disabled = !isOrdered(query);
 }
 
 function ordinal(n) {
@@ -275,33 +361,56 @@ function typeFrame(query, frame) {
     say(`Frame ${frame} is already placed (${ordinal(sofar.indexOf(frame) + 1)}).`, "error");
     return;
   }
+  if (!sofar.length) before.set(query.query_id, [...orderOf(query)]);
   const next = [...sofar, frame];
   const rest = orderOf(query).filter((f) => !next.includes(f));
   if (rest.length === 1) next.push(rest[0]);  // the last frame has one place left
-  typed.set(query.query_id, next);
-  orders.set(query.query_id, [...next, ...orderOf(query).filter((f) => !next.includes(f))]);
+  setTyped(query, next);
   say("", "");
+}
+
+// The row shows the typed frames first, then the others in the order they had before typing began.
+function setTyped(query, frames) {
+  const id = query.query_id;
+  const base = before.get(id) || orderOf(query);
+  typed.set(id, frames);
+  orders.set(id, [...frames, ...base.filter((f) => !frames.includes(f))]);
+  if (!frames.length) before.delete(id);
   showOrder(query);
+}
+
+function untype(query) {
+  const sofar = typed.get(query.query_id) || [];
+  if (!sofar.length) return;
+  // the last frame placed itself: Backspace takes back the key typed before it too
+  setTyped(query, sofar.slice(0, Math.max(0, sofar.length - (sofar.length === query.k ? 2 : 1))));
 }
 
 function resetOrder(query) {
   typed.delete(query.query_id);
   orders.delete(query.query_id);
+  before.delete(query.query_id);
+  dragged.delete(query.query_id);
   say("", "");
   showOrder(query);
 }
 
-function startDrag(event, tile, queryId) {
+function startPress(event, tile, queryId) {
   if (event.button !== 0 || busy) return;
   event.preventDefault();
-  drag = { tile, queryId, pointerId: event.pointerId };
-  tile.classList.add("dragging");
+  press = { tile, queryId, pointerId: event.pointerId, x: event.clientX, y: event.clientY, moved: false };
 }
 
 // The frame under the pointer moves to where the pointer is: before the first other frame
 // that lies after the pointer (in reading order, so a wrapped row works too).
 function moveDrag(event) {
-  if (!drag || event.pointerId !== drag.pointerId) return;
+  if (!press || event.pointerId !== press.pointerId) return;
+  if (!press.moved) {
+    if (Math.hypot(event.clientX - press.x, event.clientY - press.y) < DRAG_PX) return;
+    press.moved = true;
+    press.tile.classList.add("dragging");
+  }
+  const drag = press;
   const row = drag.tile.parentElement;
   const others = [...row.querySelectorAll(".tile")].filter((t) => t !== drag.tile);
   const after = others.find((t) => {
@@ -315,18 +424,41 @@ function moveDrag(event) {
 }
 
 function endDrag(event) {
-  if (!drag || event.pointerId !== drag.pointerId) return;
+  if (!press || event.pointerId !== press.pointerId) return;
   moveDrag(event);
-  const { tile, queryId } = drag;
+  const { tile, queryId, moved } = press;
   tile.classList.remove("dragging");
-  drag = null;
+  press = null;
+  if (!moved) {
+    if (event.type === "pointerup") enlarge(tile);
+    return;
+  }
   const order = [...tile.parentElement.querySelectorAll(".tile")].map((t) => Number(t.dataset.frame));
   orders.set(queryId, order);
   typed.delete(queryId);  // the row, not the typed prefix, is the ranking now
+  before.delete(queryId);
+  dragged.add(queryId);
+  say("", "");
   const query = currentQuery();
   if (query && query.query_id === queryId) markPlaces(query);
   if (snapshot) render();
 }
+
+// ------------------------------------------------------------------ a frame, enlarged
+
+function enlarge(tile) {
+  const img = tile.querySelector("img");
+  $("zoom-img").src = img.src;
+  $("zoom-img").alt = img.alt + ", enlarged";
+  $("zoom-caption").textContent = `Frame ${tile.dataset.frame}: click or press Esc to close`;
+  $("zoom").hidden = false;
+}
+
+function closeZoom() {
+  $("zoom").hidden = true;
+}
+
+$("zoom").addEventListener("click", closeZoom);
 
 window.addEventListener("pointermove", moveDrag);
 window.addEventListener("pointerup", endDrag);
@@ -337,25 +469,42 @@ window.addEventListener("pointercancel", endDrag);
 function submitRanking() {
   const query = currentQuery();
   if (!query || query.kind !== "rank") return;
+  if (!isOrdered(query)) {
+    say(`Rank the frames first: press all ${query.k} frame numbers from best to worst, or drag them into `
+      + "order. The order they start in is not a ranking.", "error");
+    return;
+  }
   const ranking = orderOf(query);
-  post("api/answer", { query_id: query.query_id, ranking }, () => `${query.query_id}: ${ranking.join(" > ")}`);
+  answer(query, { ranking }, `${ranking.join(" > ")}`);
+}
+
+function answer(query, fields, said) {
+  const body = { query_id: query.query_id, ...fields, seconds: secondsOnScreen() };
+  post("api/answer", body, () => `${query.query_id}: ${said}`);
 }
 
 function choose(choice) {
   const query = currentQuery();
   if (!query || query.kind === "rank") return;
-  post("api/answer", { query_id: query.query_id, choice }, () => `${query.query_id}: ${choice}`);
+  answer(query, { choice }, choice);
 }
 
 function skip() {
   const query = currentQuery();
-  if (!query) return;
-  post("api/answer", { query_id: query.query_id, skip: true }, () => `${query.query_id}: skipped`);
+  if (query) answer(query, { skip: true }, "skipped");
+}
+
+function cantTell() {
+  const query = currentQuery();
+  if (query) answer(query, { cant_tell: true }, "can't tell");
 }
 
 function undo() {
   post("api/undo", undefined, (data) => {
     typed.delete(data.undone);
+    before.delete(data.undone);
+    dragged.delete(data.undone);
+    orders.delete(data.undone);
     return `${data.undone}: answer withdrawn`;
   });
 }
@@ -365,6 +514,11 @@ function send() {
 }
 
 document.addEventListener("keydown", (event) => {
+  if (!$("zoom").hidden) {
+    if (event.key === "Escape" || event.key === "Enter" || event.key === " ") closeZoom();
+    event.preventDefault();  // nothing is answered while a frame is enlarged
+    return;
+  }
   if (!snapshot || busy || event.ctrlKey || event.metaKey || event.altKey) return;
   const query = currentQuery();
   const key = event.key;
@@ -375,15 +529,13 @@ document.addEventListener("keydown", (event) => {
   }
   if (query === null) return;
   if (key === "s" || key === "S") { skip(); event.preventDefault(); return; }
+  if (key === "c" || key === "C") { cantTell(); event.preventDefault(); return; }
   if (query.kind === "rank") {
     if (/^[1-9]$/.test(key) && Number(key) <= query.k) typeFrame(query, Number(key));
     else if (key === "Enter") submitRanking();
     else if (key === "Escape") resetOrder(query);
-    else if (key === "Backspace") {
-      const sofar = typed.get(query.query_id) || [];
-      typed.set(query.query_id, sofar.slice(0, Math.max(0, sofar.length - (sofar.length === query.k ? 2 : 1))));
-      showOrder(query);
-    } else return;
+    else if (key === "Backspace") untype(query);
+    else return;
   } else {
     if (key === "ArrowLeft" || key === "1") choose("left");
     else if (key === "ArrowRight" || key === "2") choose("right");

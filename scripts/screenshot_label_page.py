@@ -58,8 +58,9 @@ def main(out: Path) -> None:
         earlier = threading.Thread(target=teacher.answer, args=(queries[:2],))
         earlier.start()
         time.sleep(0.3)
-        post(base, token, "/api/answer", {"query_id": queries[0].query_id, "ranking": [2, 4, 1, 3]})
-        post(base, token, "/api/answer", {"query_id": queries[1].query_id, "skip": True})
+        # as long on screen as a person takes (the page would measure it), for a plausible rate
+        post(base, token, "/api/answer", {"query_id": queries[0].query_id, "ranking": [2, 4, 1, 3], "seconds": 7.5})
+        post(base, token, "/api/answer", {"query_id": queries[1].query_id, "skip": True, "seconds": 2.5})
         post(base, token, "/api/send", {})
         earlier.join()
         current = threading.Thread(target=teacher.answer, args=(queries[2:],), daemon=True)

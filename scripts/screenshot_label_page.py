@@ -35,7 +35,8 @@ from human_helpers import start_chromium  # noqa: E402 - the tests' browser setu
 
 def post(url: str, token: str, path: str, body: dict) -> None:
     request = urllib.request.Request(
-        url + path, data=json.dumps(body).encode(), headers={"X-Rankrl-Token": token}, method="POST"
+        url + path, data=json.dumps(body).encode(), method="POST",
+        headers={"X-Rankrl-Token": token, "Content-Type": "application/json"},
     )
     urllib.request.urlopen(request).read()
 
@@ -57,8 +58,9 @@ def main(out: Path) -> None:
         earlier = threading.Thread(target=teacher.answer, args=(queries[:2],))
         earlier.start()
         time.sleep(0.3)
-        post(base, token, "/api/answer", {"query_id": queries[0].query_id, "ranking": [2, 4, 1, 3]})
-        post(base, token, "/api/answer", {"query_id": queries[1].query_id, "skip": True})
+        # as long on screen as a person takes (the page would measure it), for a plausible rate
+        post(base, token, "/api/answer", {"query_id": queries[0].query_id, "ranking": [2, 4, 1, 3], "seconds": 7.5})
+        post(base, token, "/api/answer", {"query_id": queries[1].query_id, "skip": True, "seconds": 2.5})
         post(base, token, "/api/send", {})
         earlier.join()
         current = threading.Thread(target=teacher.answer, args=(queries[2:],), daemon=True)

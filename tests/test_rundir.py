@@ -14,8 +14,10 @@ from pathlib import Path
 
 import pytest
 
+from disk_faults import fault_state_writes
 from loop_configs import SMALL_RUN, tiny_config
-from rankrl.checkpoint import STATE_FILE, checkpoints
+from rankrl.checkpoint import STATE_FILE, checkpoints, resume_point
+from rankrl.cli import main
 from rankrl.loop import Trainer
 from rankrl.rundir import RunDirError, RunLock, describe_run, prepare_fresh
 
@@ -109,16 +111,41 @@ def test_a_fresh_train_on_a_stopped_run_points_at_resume(stopped, tmp_path):
     result = rankrl("train", "--config", str(cfg_file), "--out", "run", cwd=tmp_path)
     assert result.returncode == 2
     assert "holds an unfinished run" in result.stderr and "rankrl train --resume run" in result.stderr
+    # the refused process itself holds the lock while it checks: it is not the one "training now"
+    assert "400 steps: stopped, resumable from its checkpoint after iteration 3)" in result.stderr
+    assert "being trained now" not in result.stderr
     assert snapshot(stopped) == before
+
+
+def test_a_fresh_train_on_a_run_whose_checkpoints_are_all_damaged_is_refused(stopped):
+    from rankrl.loop import train
+
+    for ckpt in checkpoints(stopped):
+        state = ckpt / STATE_FILE
+        state.write_bytes(state.read_bytes()[:1000])
+    before = snapshot(stopped)
+    with pytest.raises(RunDirError) as err:
+        train(tiny_config(**SMALL_RUN), stopped)
+    message = str(err.value)
+    assert "holds an unfinished run whose checkpoints are all incomplete (ckpt-00003: state.pt has 1,000 of" in message
+    assert "; ckpt-00002: state.pt has 1,000 of" in message and "--overwrite" in message
+    assert snapshot(stopped) == before  # metrics.jsonl and eval.csv were not touched
 
 
 def test_resume_skips_a_checkpoint_cut_short_and_says_so(stopped, tmp_path):
     newest, older = checkpoints(stopped)[:2]
     state = newest / STATE_FILE
     state.write_bytes(state.read_bytes()[:1000])  # power loss while writing
+    with (stopped / "metrics.jsonl").open("a") as f:
+        f.write('{"iteration": 3, "phase": "feed')  # ... and while appending to the logs
+    with (stopped / "eval.csv").open("a") as f:
+        f.write("30")
     result = rankrl("train", "--resume", "run", "--no-progress", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert f"skipped incomplete checkpoint {newest.name}: state.pt has 1,000 of" in result.stdout + result.stderr
+    printed = result.stdout + result.stderr
+    assert f"skipped incomplete checkpoint {newest.name}: state.pt has 1,000 of" in printed
+    assert "metrics.jsonl: dropped its last line (4), which could not be read" in printed
+    assert "eval.csv: dropped its last line (3), which could not be read" in printed
     lines = (stopped / "metrics.jsonl").read_text().splitlines()
     assert [int(line.split('"iteration": ')[1].split(",")[0]) for line in lines] == list(range(4))
 
@@ -212,3 +239,24 @@ def test_every_file_a_user_names_gets_a_one_line_error(tmp_path, args, files, me
     assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert message in result.stderr
     assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("fault, times, code", [("full", 1, 1), ("interrupt", 1, 130), ("interrupt", 2, 130)])
+def test_a_fault_while_a_checkpoint_is_written_is_one_clear_line(tmp_path, monkeypatch, capsys, fault, times, code):
+    cfg_file = tmp_path / "tiny.json"
+    tiny_config(**SMALL_RUN).save(cfg_file)
+    run = tmp_path / "run"
+    fault_state_writes(monkeypatch, fault, from_checkpoint=3, times=times)  # the checkpoint after iteration 3
+    assert main(["train", "--config", str(cfg_file), "--out", str(run), "--no-progress"]) == code
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "RuntimeError" not in err
+    kept = ["ckpt-00001", "ckpt-00002"] if (fault, times) != ("interrupt", 1) else ["ckpt-00002", "ckpt-00003"]
+    if fault == "full":
+        assert err.strip().splitlines() == [
+            f"rankrl train: error: cannot write checkpoint ckpt-00003 in {run / 'checkpoints'}: No space left on device; "
+            f"its files were removed and ckpt-00002 is intact; continue from ckpt-00002 with `rankrl train --resume {run}`"
+        ]
+    else:
+        assert err.strip().splitlines()[-1] == "interrupted"
+    assert sorted(p.name for p in checkpoints(run)) == kept and not list((run / "checkpoints").glob("*.tmp"))
+    assert resume_point(run) == (run / "checkpoints" / kept[-1], [])

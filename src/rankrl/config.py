@@ -179,6 +179,8 @@ class TeacherConfig:
     """Persistent response cache: a resumed or repeated run never pays twice for one query."""
     cache_dir: Optional[str] = None
     """Where the cache lives; default: inside the run directory."""
+    max_unanswered_iterations: int = 3
+    """Stop training (resumable) after this many feedback iterations in a row in which the teacher answered no query; 0: never."""
     # --- human teacher ---
     host: str = "127.0.0.1"
     """Address the labelling page binds to: loopback by default; ``0.0.0.0`` exposes it to the network."""
@@ -190,6 +192,8 @@ class TeacherConfig:
     label_timeout_s: Optional[float] = 1800.0
     """Seconds the loop waits for the person's labels per feedback iteration; the queries still open
     then abstain (reason ``timeout``) and training goes on.  None waits as long as it takes."""
+    reask_skipped: bool = False
+    """Ask again the queries the person skipped in an earlier run (a "can't tell" stays answered)."""
 
 
 @dataclass
@@ -519,6 +523,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         _at_least("teacher.max_requests", t.max_requests, 0)
     if t.max_cost is not None:
         _at_least("teacher.max_cost", t.max_cost, 0, integer=False)
+    _at_least("teacher.max_unanswered_iterations", t.max_unanswered_iterations, 0)
     if not isinstance(t.host, str) or not t.host.strip() or any(c.isspace() or c in "/?#@" for c in t.host):
         raise ConfigError("teacher.host", t.host, "an IP address or host name to bind, e.g. 127.0.0.1")
     if isinstance(t.port, bool) or not isinstance(t.port, int) or not 0 <= t.port <= 65535:
@@ -526,6 +531,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     timeout = t.label_timeout_s
     if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or timeout <= 0):
         raise ConfigError("teacher.label_timeout_s", timeout, "None (no limit) or a number of seconds > 0")
+    if not isinstance(t.reask_skipped, bool):
+        raise ConfigError("teacher.reask_skipped", t.reask_skipped, "true or false")
 
     r = cfg.reward
     _choice("reward.input", r.input, REWARD_INPUTS)
@@ -571,6 +578,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("loop.m", lp.m, 1)
     _at_least("loop.total_steps", lp.total_steps, 0)
     _at_least("loop.steps_per_iteration", lp.steps_per_iteration, 1)
+    if lp.total_steps < lp.steps_per_iteration:
+        raise ConfigError("loop.total_steps", lp.total_steps,
+                          f"at least loop.steps_per_iteration ({lp.steps_per_iteration}): a run is whole iterations")
     _at_least("loop.warmup_iterations", lp.warmup_iterations, 0)
     _at_least("loop.buffer_capacity", lp.buffer_capacity, 1)
     _at_least("loop.jpeg_quality", lp.jpeg_quality, 1)

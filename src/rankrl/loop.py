@@ -42,6 +42,7 @@ from rankrl.config import TrainConfig, validate
 from rankrl.devices import resolve_device
 from rankrl.envs import make_env
 from rankrl.envs.tasks import prompt_cue
+from rankrl.errors import RunFault
 from rankrl.evaluation import EvalResult, evaluate, evaluation_env_config, write_video
 from rankrl.methods import method_spec
 from rankrl.progress import TrainProgress
@@ -49,10 +50,10 @@ from rankrl.provenance import extend_history, provenance
 from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau, mode_for_method
 from rankrl.rl.entropy import StateEntropyReward, intrinsic_batch
 from rankrl.rl.sac import SAC
-from rankrl.runlog import RunLog, read_metrics, training_successes
+from rankrl.runlog import RunLog, feedback_without_labels, read_metrics, training_successes
 from rankrl.task_names import short_name
 from rankrl.teachers import make_teacher
-from rankrl.teachers.base import Query, TeacherResult, summarize
+from rankrl.teachers.base import Query, TeacherResult, got_no_answer, summarize, teacher_stalled
 
 PHASES = ("env", "render", "teacher", "reward_train", "relabel", "sac", "eval", "checkpoint")
 EVAL_SEED_OFFSET = 1_000_003
@@ -199,6 +200,7 @@ class Trainer:
         """loop.async_feedback: queries being answered in the background, stored next iteration."""
         self._pending_future: Optional[Future] = None
         self._executor: Optional[ThreadPoolExecutor] = None
+        self.unanswered: list[list[Any]] = []  # the results of the latest feedback iterations that got no answer
 
         start_iteration = None
         self.provenance: list[dict[str, Any]] = []
@@ -220,6 +222,7 @@ class Trainer:
             start_iteration = self.iteration
         self.provenance = extend_history(self.provenance, provenance())
         self.log = RunLog(self.run_dir, cfg.log, cfg.to_dict(), resume_iteration=start_iteration)
+        self.resume_notes += self.log.notes
 
     @property
     def in_warmup(self) -> bool:
@@ -405,6 +408,7 @@ class Trainer:
 
     def _store_answers(self, pending: PendingFeedback, results: list[TeacherResult]) -> dict[str, Any]:
         """Add the usable answers to the dataset (Algorithm 3) and report the round."""
+        self.unanswered = self.unanswered + [results] if got_no_answer(results) else []
         stats = feedback.store_labels(
             self.method, pending.queries, results, self.dataset,
             lambda uids: [pending.inputs[u] for u in uids] if self.cfg.reward.input == "image"
@@ -649,9 +653,12 @@ class Trainer:
         line["wall_seconds"] = round(time.perf_counter() - start, 4)
         self.log.log_iteration(line)
         self.iteration += 1
+        stalled = None if last else teacher_stalled(self.unanswered, cfg.teacher.max_unanswered_iterations, self.iteration)
         # The last iteration is checkpointed too, so that a finished run can be extended.
-        if self.iteration % cfg.log.checkpoint_every == 0 or last:
+        if self.iteration % cfg.log.checkpoint_every == 0 or last or stalled:
             self.save()
+        if stalled:
+            raise stalled
         return line
 
     def summary(self) -> dict[str, Any]:
@@ -685,6 +692,7 @@ class Trainer:
             "budget_exhausted": bool(self.teacher.budget_exhausted) if self.teacher is not None else False,
             # from the log rather than the trainer's state: a resumed run's log holds every iteration
             **training_successes(read_metrics(self.log.run_dir)),
+            **feedback_without_labels(read_metrics(self.log.run_dir)),
             "teacher": counters,
             "wall_seconds": {p: round(self.timer.total.get(p, 0.0), 3) for p in PHASES},
             "provenance": self.provenance,
@@ -707,6 +715,8 @@ class Trainer:
                     bar.note(note)
                 if self.teacher is not None:
                     self.teacher.on_status(bar.status)  # e.g. the human teacher: "waiting for labels at URL"
+                    if self.iteration < self.n_iterations:
+                        self.teacher.check_reachable()  # a wrong address fails now, not after the warm-up
                 bar.update(self.iteration, self.env_step, self.last_eval, self._teacher_brief())
                 while self.iteration < self.n_iterations:
                     line = self.step_iteration()
@@ -765,7 +775,7 @@ def train(
             be written, or (resume) has no complete checkpoint, or finished longer than ``cfg`` asks.
     """
     from rankrl.rundir import (
-        SUMMARY_FILE, RunDirError, RunLock, prepare_fresh, read_summary, require_checkpoint_to_extend,
+        SUMMARY_FILE, RunDirError, RunLock, prepare_fresh, read_summary, require_checkpoint_to_extend, resume_hint,
     )
     from rankrl.runlog import write_json_atomic
 
@@ -788,7 +798,7 @@ def train(
             finished = summary  # a longer cfg.loop.total_steps: extend the finished run
     lock = RunLock(run_dir).acquire()
     try:
-        if not resume and prepare_fresh(run_dir, cfg, overwrite) is not None:
+        if not resume and prepare_fresh(run_dir, cfg, overwrite, locked_here=True) is not None:
             lock.release()  # the old run, lock file included, was moved aside
             lock = RunLock(run_dir).acquire()
         trainer = Trainer(cfg, run_dir, resume=resume)
@@ -800,6 +810,9 @@ def train(
                 )
             # Until the extension ends, the run is not finished (a report must not read it as done).
             write_json_atomic(run_dir / SUMMARY_FILE, {**finished, "status": "extending"})
-        return trainer.run(progress_bar=progress_bar)
+        try:
+            return trainer.run(progress_bar=progress_bar)
+        except RunFault as err:
+            raise err.with_hint(resume_hint(run_dir)) from None
     finally:
         lock.release()

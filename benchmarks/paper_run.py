@@ -7,7 +7,7 @@ teacher and the reward CNN (``env.image_size = reward.image_size = 64``) and
 read from the sweep file, so they are the published runs' configurations; the
 options change only what they name (``--reward-size`` sets both frame sizes).
 
-**The late-run state** (built in about a minute, every part through the project's own code):
+**The late-run state** (every part built with the project's own code; the time each part took is printed):
 
 1. *Distinct transitions.*  4 episodes of 500 steps (12 without ``--quick``) of the
    trainer's own environment, driven in turn by Meta-World's scripted policy, by
@@ -87,6 +87,7 @@ thread per process.  Goals: 2 side by side each >= 40 % of solo, 3 each >= 25 %.
 
     python benchmarks/paper_run.py [--quick] [--threads N] [--precision highest|high|medium]
         [--reward-precision float32|bfloat16] [--reward-size 64] [--device auto|cpu|cuda]
+        [--compare RUN_DIR]
     python benchmarks/paper_run.py --side-by-side [--quick]
 """
 
@@ -713,8 +714,15 @@ FLOOR_NOTES = {
 }
 
 
-def report(name: str, cell: dict[str, Any], console: Any) -> dict[str, Any]:
-    """Print a cell's late-run table and its projection table; return the numbers."""
+def run_phase_minutes(path: Path) -> dict[str, float]:
+    """Minutes per phase of a finished run (its ``summary.json``'s ``wall_seconds``; a run directory or the file)."""
+    path = Path(path)
+    summary = json.loads((path / "summary.json" if path.is_dir() else path).read_text())
+    return {p: summary["wall_seconds"].get(p, 0.0) / 60.0 for p in PHASES}
+
+
+def report(name: str, cell: dict[str, Any], console: Any, run: dict[str, float] | None = None) -> dict[str, Any]:
+    """Print a cell's late-run table and its projection table (beside a real run's minutes per phase, if given)."""
     from rich.table import Table
 
     late, late_floor, s = cell["late"], cell["late_floor"], cell["schedule"]
@@ -732,25 +740,28 @@ def report(name: str, cell: dict[str, Any], console: Any) -> dict[str, Any]:
     table.add_row("total", f"{total:.2f}", f"{total_floor:.2f}", _ratio(total, total_floor), "")
     console.print(table)
 
-    run = project(s, cell["measured"])
+    projected = project(s, cell["measured"])
     floor = project(s, cell["floor"])
     proj = Table(title=f"{name}: projected {s.iterations * s.steps_per_iteration:,}-step run "
                        f"({s.warmup_iterations} warm-up iterations of {s.iterations})")
-    for col in ("phase", "minutes", "floor minutes", "x floor"):
+    columns = ("phase", "minutes", "floor minutes", "x floor") + (("the real run's minutes",) if run else ())
+    for col in columns:
         proj.add_column(col, justify="left" if col == "phase" else "right")
     for p in ROWS:
-        if run[p] > 0 or floor[p] > 0:
+        if projected[p] > 0 or floor[p] > 0:
             floor_min = f"{_minutes(floor[p]):.1f}" if floor[p] else "-"
-            proj.add_row(p, f"{_minutes(run[p]):.1f}", floor_min, _ratio(run[p], floor[p]))
-    proj.add_row("total", f"{_minutes(sum(run.values())):.1f}", f"{_minutes(sum(floor.values())):.1f}",
-                 _ratio(sum(run.values()), sum(floor.values())))
+            real = (f"{run[p]:.1f}" if p in run else "-",) if run else ()
+            proj.add_row(p, f"{_minutes(projected[p]):.1f}", floor_min, _ratio(projected[p], floor[p]), *real)
+    real_total = (f"{sum(run.values()):.1f} (phases)",) if run else ()
+    proj.add_row("total", f"{_minutes(sum(projected.values())):.1f}", f"{_minutes(sum(floor.values())):.1f}",
+                 _ratio(sum(projected.values()), sum(floor.values())), *real_total)
     console.print(proj)
     return {
         "late_s": late,
         "late_floor_s": late_floor,
-        "projected_min": _minutes(sum(run.values())),
+        "projected_min": _minutes(sum(projected.values())),
         "projected_floor_min": _minutes(sum(floor.values())),
-        "projected_phase_min": {p: _minutes(v) for p, v in run.items()},
+        "projected_phase_min": {p: _minutes(v) for p, v in projected.items()},
         "projected_floor_phase_min": {p: _minutes(v) for p, v in floor.items()},
         "unit_costs": asdict(cell["measured"]),
         "unit_floors": asdict(cell["floor"]),
@@ -766,20 +777,23 @@ def report(name: str, cell: dict[str, Any], console: Any) -> dict[str, Any]:
 
 def main(quick: bool = False, *, threads: int | None = None, precision: str | None = None,
          reward_precision: str | None = None, reward_size: int | None = None, device: str = "auto",
-         side_by_side_runs: bool | None = None, paper: bool = True) -> dict[str, Any]:
+         side_by_side_runs: bool | None = None, paper: bool = True, compare: Path | None = None) -> dict[str, Any]:
     """Measure the paper run's cells and print their projections (the PL line last).
 
     ``side_by_side_runs``: also measure runs side by side (default: without ``quick``);
-    ``paper=False`` measures only that.
+    ``paper=False`` measures only that.  ``compare``: a finished PL run (its directory or
+    ``summary.json``), whose minutes per phase are printed beside the projection.
     """
     from rich.console import Console
 
     console = Console(width=160)
+    began = time.perf_counter()
     results: dict[str, Any] = {}
     if side_by_side_runs if side_by_side_runs is not None else not quick:
         results["side_by_side"] = side_by_side(quick)  # first: nothing else of ours is busy
     if not paper:
         return results
+    real = run_phase_minutes(compare) if compare is not None else None  # before the long part: a bad path fails now
     if threads is not None:
         torch.set_num_threads(threads)
     overrides: dict[str, Any] = {"sac.device": device, "reward.device": device}
@@ -826,12 +840,16 @@ def main(quick: bool = False, *, threads: int | None = None, precision: str | No
         f"{pl_cfg.reward.image_size}x{pl_cfg.reward.image_size} reward frames"
     )
     results["oracle"] = report("Oracle", oracle, console)
-    results["pl"] = report(f"PL, K = {pl_cfg.loop.k}, M = {pl_cfg.loop.m}", pl, console)
+    results["pl"] = report(f"PL, K = {pl_cfg.loop.k}, M = {pl_cfg.loop.m}", pl, console, real)
+    if real is not None:
+        results["pl"]["compared_run_phase_min"] = real
     results.update(
         device=dev.type, device_name=name, threads=torch.get_num_threads(), reward_size=pl_cfg.reward.image_size,
         sac_matmul_precision=pl_cfg.sac.matmul_precision, reward_inference_precision=pl_cfg.reward.inference_precision,
     )
+    results["benchmark_s"] = time.perf_counter() - began
     console.print("goals: every phase within 1.5x its floor; on 2 free cores the PL run in <= 45 min, the Oracle in <= 30 min")
+    console.print(f"(this benchmark took {results['benchmark_s']:.0f} s)")
     steps, threads = pl_cfg.loop.total_steps, results["threads"]
     oracle_report, pl_report = results["oracle"], results["pl"]
     print("Oracle: " + projection_line(oracle_report["projected_min"], oracle_report["projected_floor_min"], threads, steps))
@@ -851,6 +869,8 @@ if __name__ == "__main__":
     parser.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"],
                         help="SAC's and the reward model's device")
     parser.add_argument("--side-by-side", action="store_true", help="only the runs-side-by-side measurement")
+    parser.add_argument("--compare", type=Path, metavar="RUN",
+                        help="a finished PL run (directory or summary.json) to print beside the projection")
     parser.add_argument("--side-by-side-worker", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.side_by_side_worker is not None:
@@ -861,5 +881,5 @@ if __name__ == "__main__":
     main(
         args.quick, threads=args.threads, precision=args.precision, reward_precision=args.reward_precision,
         reward_size=args.reward_size, device=args.device, side_by_side_runs=args.side_by_side or None,
-        paper=not args.side_by_side,
+        paper=not args.side_by_side, compare=args.compare,
     )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from rankrl.reward.nets import RewardCNN
@@ -77,3 +79,12 @@ def test_schedule_sizes_labels_and_the_warmup_buffer():
 def test_projection_line_is_the_issues_format():
     line = bench.projection_line(45.0, 20.5, threads=2, steps=100_000)
     assert line == "projected 100k-step run: 45.0 min on 2 cores (floor 20.5 min)"
+
+
+def test_a_real_runs_minutes_per_phase_come_from_its_summary(tmp_path):
+    seconds = {"env": 120.0, "render": 240.0, "teacher": 0.0, "reward_train": 60.0, "relabel": 30.0, "sac": 600.0,
+               "eval": 90.0, "checkpoint": 6.0}
+    (tmp_path / "summary.json").write_text(json.dumps({"status": "finished", "wall_seconds": seconds}))
+    expected = {p: s / 60 for p, s in seconds.items()}
+    assert bench.run_phase_minutes(tmp_path) == expected
+    assert bench.run_phase_minutes(tmp_path / "summary.json") == expected

@@ -88,3 +88,20 @@ def test_a_real_runs_minutes_per_phase_come_from_its_summary(tmp_path):
     expected = {p: s / 60 for p, s in seconds.items()}
     assert bench.run_phase_minutes(tmp_path) == expected
     assert bench.run_phase_minutes(tmp_path / "summary.json") == expected
+
+
+def test_report_prints_both_tables_beside_a_real_run(capsys):
+    from rich.console import Console
+
+    floor = bench.UnitCosts(env_step=0.5, sac_update=6.5)
+    late = dict.fromkeys(bench.ROWS, 1.0)
+    cell = {
+        "schedule": SCHEDULE, "measured": COSTS, "floor": floor, "floors": {}, "late": late,
+        "late_floor": {**dict.fromkeys(bench.ROWS, 0.0), "sac": 0.5}, "buffer_sizes": [25, 25], "labels": [1, 2],
+        "timed_iterations": 2, "checkpoint_bytes": 1,
+    }
+    out = bench.report("PL", cell, Console(width=200), run={"sac": 3.0, "env": 1.0})
+    printed = capsys.readouterr().out
+    assert "one late-run iteration" in printed and "the real run's minutes" in printed and "2.00x" in printed
+    assert out["projected_min"] == pytest.approx(sum(bench.project(SCHEDULE, COSTS).values()) / 60)
+    assert out["projected_floor_min"] == pytest.approx((40 * 0.5 + 30 * 6.5) / 60)  # 30 updates (see above)

@@ -46,7 +46,8 @@ iterations, the lower time counting: a floor is a lower bound):
   ``env.step`` + one stochastic ``SAC.act``, each alone in a tight loop).
 * ``render``: the renderer and ``ReplayBuffer.add`` (the frame's JPEG encode and its
   decode to the reward's size).  Floor: steps x the renderer alone in a tight loop,
-  so the ratio is the frame store's cost.
+  so the ratio is the frame store's cost.  The Oracle renders nothing: its render
+  phase is ``ReplayBuffer.add`` alone, with no floor.
 * ``teacher``: the simulated teacher's answers (a VLM's latency is not measured); no floor.
 * ``reward_train``: ``RewardModel.fit``.  Floor: the fit's CNN FLOPs at the rate of the
   CNN's own forward pass on a batch already in memory (float32).  FLOPs: per member
@@ -72,12 +73,15 @@ frame, evaluation), iteration by iteration, as ``Trainer.step_iteration`` schedu
 them (:func:`project`): warm-up iterations collect (and render, where the cell does)
 and make their updates on the state-entropy reward, whose k-NN scan grows with the
 buffer (timed separately, at the mean warm-up buffer size, where a cost affine in
-the buffer size is exact for the warm-up's total); feedback iterations run every
+the buffer size is exact for the warm-up's total; its floor is cdist's matrix
+product, 2 x 512 x 39 FLOPs per buffer state, at the exact float32 ``torch.mm``
+rate); feedback iterations run every
 phase, relabel scaled by the buffer at that iteration and reward training by its
 labels (the state's labels per query); evaluations and checkpoints where the run
-makes them, checkpoints scaled by the buffer.  The same projection of the floors
-gives the floor.  The Oracle cell is measured the same way on the same
-transitions (no frames, teacher, reward model or rendering).
+makes them, checkpoints scaled by the buffer; ``other`` in every iteration.  The
+same projection of the floors gives the floor.  The Oracle cell is measured the
+same way on the same transitions (no frames, teacher, reward model or rendering),
+over its last iteration (``--quick``) or its last 3.
 
 **Side by side** (``--side-by-side``; part of the full run): SAC updates/s at the paper's
 sizes (3x256, batch 512, 39-dim state, 4-dim action, CPU) of 1, 2 and 3 processes

@@ -35,7 +35,7 @@ import numpy as np
 import torch
 
 from rankrl.checkpoint import latest_checkpoint, load_checkpoint
-from rankrl.config import TrainConfig, apply_overrides, get_preset
+from rankrl.config import HAND_INITS, TrainConfig, apply_overrides, get_preset
 from rankrl.envs import make_env
 from rankrl.rl.entropy import knn_neighbour
 
@@ -90,8 +90,14 @@ def from_run(run_dir: Path) -> tuple[str, np.ndarray, np.ndarray, int, int]:
     return label, columns["next_obs"][:n].numpy(), columns["progress"][:n].numpy(), steps, cfg.loop.entropy_k
 
 
-def simulated(task: str, mode: str, episodes: int, seed: int) -> tuple[str, np.ndarray, np.ndarray, int, int]:
-    cfg = apply_overrides(get_preset("paper"), {"env.task": task, "env.init_states": mode})
+def simulated(
+    task: str, mode: str, episodes: int, seed: int, hand: str | None = None
+) -> tuple[str, np.ndarray, np.ndarray, int, int]:
+    """Random-action episodes of ``task`` from ``mode`` starts, the hand per ``hand`` (default: the paper preset's)."""
+    overrides = {"env.task": task, "env.init_states": mode}
+    if hand is not None:
+        overrides["env.hand_init"] = hand
+    cfg = apply_overrides(get_preset("paper"), overrides)
     env = make_env(task, seed, cfg.env)
     rng = np.random.default_rng(seed)
     states, progress = [], []
@@ -107,7 +113,7 @@ def simulated(task: str, mode: str, episodes: int, seed: int) -> tuple[str, np.n
                     break
     finally:
         env.close()
-    label = f"{task}, {mode} starts, uniform random actions, {episodes} episodes"
+    label = f"{task}, {mode} starts, {cfg.env.hand_init} hand, uniform random actions, {episodes} episodes"
     return label, np.asarray(states), np.asarray(progress), cfg.env.max_episode_steps, cfg.loop.entropy_k
 
 
@@ -128,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--simulate", metavar="TASK", help="collect random-action episodes of TASK instead")
     p.add_argument("--init-states", nargs="+", default=["fixed"], help="initial-state modes for --simulate")
     p.add_argument("--episodes", type=int, default=18, help="episodes per mode for --simulate (the paper's warm-up: 18)")
+    p.add_argument("--hand-init", choices=HAND_INITS, default=None,
+                   help="where the hand starts for --simulate (default: the paper preset's)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     if not args.runs and not args.simulate:
@@ -135,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     for run in args.runs:
         report(*from_run(run))
     for mode in args.init_states if args.simulate else []:
-        report(*simulated(args.simulate, mode, args.episodes, args.seed))
+        report(*simulated(args.simulate, mode, args.episodes, args.seed, args.hand_init))
     return 0
 
 

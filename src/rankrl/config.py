@@ -414,18 +414,19 @@ def paper_preset() -> TrainConfig:
 
 
 def quickstart_preset() -> TrainConfig:
-    """Small and CPU-friendly: PL (K=4, M=8) on Door Close, a 64x64 image reward, 30,000 steps.
+    """Small and CPU-friendly: PL (K=4, M=8) on Drawer Open from varied starts, a 64x64 image reward, 30,000 steps.
 
-    Door Close rather than Drawer Open: the simulated teacher ranks by the door's
-    angle, which the warm-up's exploration already moves, so labels carry signal
-    from the first feedback iteration.  Drawer Open's progress stays at zero until
-    the gripper pulls the handle, which 30,000 steps of exploration rarely do.
+    The drawer starts anywhere in Meta-World's range (``env.init_states = random``) and the
+    hand next to its handle, as in RL-VLM-F's task file (``env.hand_init = rl-vlm-f``), so the
+    warm-up's exploration already moves the drawer and the teacher's labels carry signal from
+    the first feedback iteration.  The likelihood's logit scale is 10, as in the published PL
+    runs (docs/reward.md).  Why these and not Door Close: docs/learning.md, section 9.
     """
     return TrainConfig(
         preset="quickstart",
-        env=EnvConfig(task="door-close", image_size=96),
+        env=EnvConfig(task="drawer-open", image_size=96, init_states="random", hand_init="rl-vlm-f"),
         teacher=TeacherConfig(kind="sim"),
-        reward=RewardConfig(image_size=64, ensemble_size=3, epochs=25, inference_batch_size=1024),
+        reward=RewardConfig(image_size=64, ensemble_size=3, epochs=25, inference_batch_size=1024, logit_scale=10.0),
         sac=SACConfig(hidden=(256, 256), batch_size=256, updates_per_step=1.0),
         loop=LoopConfig(
             method="pl",

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from rankrl.config import ConfigError
-from rankrl.sweep import config_key, load_sweep, parse_config_key, parse_sweep
+from rankrl.config import ConfigError, get_preset
+from rankrl.sweep import config_key, estimate_run, load_sweep, parse_config_key, parse_sweep
 
 SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
 
@@ -59,6 +59,50 @@ def test_ablation_and_state_diverse_share_runs_with_the_main_grid():
     assert {r.run_id for r in diverse.runs if r.sampling == "uniform"} <= {r.run_id for r in ablation.runs}
     assert ablation.default_out() == diverse.default_out() == Path("runs/paper")
 
+
+
+def _differing_fields(a: dict, b: dict, prefix: str = "") -> set[str]:
+    """The dotted fields whose values differ between two nested config dicts."""
+    out = set()
+    for key in a.keys() | b.keys():
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, dict) and isinstance(y, dict):
+            out |= _differing_fields(x, y, f"{prefix}{key}.")
+        elif x != y:
+            out.add(f"{prefix}{key}")
+    return out
+
+
+def test_the_beta5_comparison_and_its_ablation_are_issue_45s_grids():
+    compare = load_sweep(SWEEPS / "compare-beta5.yaml")
+    ablation = load_sweep(SWEEPS / "ablation-m1-beta5.yaml")
+    assert Counter(r.key for r in compare.runs) == {"pl-k4-m4": 15, "bt-kwise-k4-m4": 15, "bt-pairwise-m4": 15,
+                                                    "rl-vlm-f-m4": 3}
+    assert {r.run_id for r in compare.runs if r.method == "rl-vlm-f"} == {
+        f"drawer-open/rl-vlm-f-m4/seed{s}" for s in (0, 1, 2)}
+    assert {(r.task, r.seed) for r in compare.runs} == {
+        (t, s) for t in ("drawer-open", "door-close", "button-press") for s in range(5)}
+    assert Counter(r.key for r in ablation.runs) == {"pl-k3-m1": 5, "bt-kwise-k3-m1": 5}
+    assert {r.task for r in ablation.runs} == {"drawer-open"}
+    assert compare.default_out() == ablation.default_out() == Path("runs/compare-beta5")  # one report for both
+    paper = get_preset("paper")
+    for run in compare.runs + ablation.runs:
+        cfg = run.config
+        assert (cfg.teacher.kind, cfg.teacher.beta, cfg.teacher.equal_threshold) == ("sim", 5.0, None)
+        assert cfg.reward.logit_scale == 10.0 and cfg.env.image_size == cfg.reward.image_size == 64
+        assert (cfg.env.init_states, cfg.env.hand_init, cfg.eval.starts) == \
+               (paper.env.init_states, paper.env.hand_init, paper.eval.starts)
+        assert cfg.loop.total_steps == 100_000 and cfg.loop.warmup_iterations == 18
+    by_id = {r.run_id: r.config.to_dict() for r in compare.runs}
+    for seed in (0, 1, 2):  # RL-VLM-F's run is BT-Pairwise's with another method (docs/teachers.md)
+        assert _differing_fields(by_id[f"drawer-open/rl-vlm-f-m4/seed{seed}"],
+                                 by_id[f"drawer-open/bt-pairwise-m4/seed{seed}"]) == {"loop.method"}
+    pl = by_id["drawer-open/pl-k4-m4/seed0"]
+    for run in ablation.runs:  # the ablation differs from the comparison only where the grid says
+        assert _differing_fields(run.config.to_dict(), pl) <= {"loop.method", "loop.k", "loop.m", "loop.seed"}
+    requests = {r.key: estimate_run(r.config).requests for r in compare.runs + ablation.runs}
+    assert requests == {"pl-k4-m4": 728, "bt-kwise-k4-m4": 728, "bt-pairwise-m4": 728, "rl-vlm-f-m4": 1456,
+                        "pl-k3-m1": 182, "bt-kwise-k3-m1": 182}  # the paper's 182, 728 and 1,456 calls
 
 def test_method_entries_carry_their_own_axes_and_queryless_runs_are_not_duplicated():
     spec = parse_sweep(base(methods=[{"method": "pl", "k": [3, 5]}, "bt-kwise", "oracle"], k=4, m=[1, 2],

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+from scipy.optimize import brentq
+from scipy.stats import nct
 from scipy.stats import t as t_dist
 
 
@@ -55,3 +57,21 @@ def iqm(x: list[float]) -> float:
     cut = len(x) // 4
     kept = sorted(x)[cut:len(x) - cut]
     return mean(kept)
+
+
+def detectable_effect(n: int, alpha: float, power: float) -> float:
+    """The standardised effect d at which a two-sided one-sample t-test of n values at level alpha has the
+    given power: P(|T| > t_crit) = power, T noncentral t with df n - 1 and noncentrality d sqrt(n)."""
+    crit = t_dist.ppf(1 - alpha / 2, n - 1)
+
+    def power_at(d: float) -> float:
+        nc = d * math.sqrt(n)
+        lower = nct.cdf(-crit, n - 1, nc)  # below 1e-9 for the effects here; scipy's nct gives NaN for some
+        return nct.sf(crit, n - 1, nc) + (0.0 if math.isnan(lower) else lower)
+
+    return brentq(lambda d: power_at(d) - power, 1e-3, 3.5)
+
+
+def sd(x: list[float]) -> float:
+    """Sample standard deviation (ddof = 1)."""
+    return sem(x) * math.sqrt(len(x))

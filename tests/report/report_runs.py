@@ -35,11 +35,13 @@ def write_run(
     eval_starts: Optional[str] = None,
     curve_end: Optional[list[float]] = None,
     training: Optional[dict] = None,
+    overrides: Optional[dict] = None,
 ) -> Path:
     """One run directory: config.json, eval.csv and (when finished) summary.json.
 
     ``curve`` is (env_step, success at any step) per evaluation; ``curve_end`` the success at
-    the episode's end for each (default: the same as at any step).
+    the episode's end for each (default: the same as at any step); ``overrides``: more dotted
+    config fields (``teacher.beta``, say).
     """
     run_dir = root / f"{task}-{method}-k{k}-m{m}-{sampling}-s{seed}"
     run_dir.mkdir(parents=True)
@@ -48,7 +50,7 @@ def write_run(
         "loop.sampling": sampling, "loop.seed": seed, "log.out": str(run_dir),
         **({"env.init_states": init_states} if init_states else {}),
         **({"env.hand_init": hand_init} if hand_init else {}),
-        **({"eval.starts": eval_starts} if eval_starts else {})})
+        **({"eval.starts": eval_starts} if eval_starts else {}), **(overrides or {})})
     cfg.save(run_dir / "config.json")
     curve = curve if curve is not None else [(5000, final / 2), (10000, final)]
     curve_end = curve_end if curve_end is not None else [success for _, success in curve]

@@ -112,7 +112,7 @@ def test_paired_tests_and_holm_by_hand(report):
         assert row.t == pytest.approx(t) and row.df == df and row.p == pytest.approx(p)
         expected_p.append(p)
     np.testing.assert_allclose(family["p_holm"].to_numpy(), hand.holm(expected_p))
-    assert built.stats is not None and len(built.stats) == 4
+    assert built.stats is not None and (built.stats["family"] == "PL vs BT-Kwise").sum() == 4
 
 
 def test_custom_comparison_is_its_own_holm_family(shared_runs, tmp_path):

@@ -5,13 +5,14 @@ Layout of REPORT_DIR::
     report.md              every table and figure, with the methods used
     final_success.csv      task, method, k, m, seed, final_success, sampling, init_states, hand_init,
                            eval_starts (one row per run)
-    stats.csv              task, k, comparison, t, df, p, p_holm, family, n, mean_a, mean_b, mean_diff
+    stats.csv              task, k, comparison, t, df, p, p_holm, family, n, mean_a, mean_b, mean_diff, sd_diff,
+                           alpha_level, mde, key_a, key_b (+ the paper's paper_n ... paper_mde)
     runs.csv               every per-run number known (teacher usage, label quality, curve statistics, run_dir)
     learning_curves.csv    task, method, k, m, seed, env_step, success_rate, sampling, success_rate_final
                            (when known)
-    tables/                primary_success, per_seed_<task>, curve_stats_<starts>_{any,end,across_tasks},
-                           paired_tests, aggregates, teacher_cost, label_quality, paper_comparison
-                           (.csv and .tex)
+    tables/                primary_success, teacher_agreement, per_seed_<task>,
+                           curve_stats_<starts>_{any,end,across_tasks}, paired_tests, aggregates, teacher_cost,
+                           teacher_calls, label_quality, paper_comparison (.csv and .tex)
     figures/               learning_curves, final_success, aggregates, performance_profile,
                            teacher_cost, label_quality, paper_comparison (.png)
 
@@ -29,7 +30,15 @@ import numpy as np
 import pandas as pd
 
 from rankrl.report import plots
-from rankrl.report.compare import Comparison, default_comparisons, parse_comparison, run_comparisons
+from rankrl.report.compare import (
+    ALPHA,
+    POWER,
+    Comparison,
+    beside_paper,
+    default_comparisons,
+    parse_comparison,
+    run_comparisons,
+)
 from rankrl.report.curve_stats import (
     IQM_STATISTICS,
     MEASURE_TITLES,
@@ -47,22 +56,33 @@ from rankrl.report.naming import add_labels, base_m, ordered_labels, ordered_tas
 from rankrl.report.paper import compare_with_paper, not_comparable, paper_results
 from rankrl.report.protocol import (
     PROTOCOL_COLUMNS,
+    comparable_with_paper,
     describe,
     paper_protocol,
     protocol_groups,
     protocol_slug,
     single_start,
 )
-from rankrl.report.stats import performance_profile
+from rankrl.report.stats import aggregate_with_ci, performance_profile
 from rankrl.report.summaries import (
     aggregates_table,
+    calls_table,
     cost_table,
     has_metric,
     profile_groups,
     quality_table,
     scores_by_task,
 )
-from rankrl.report.tables import DASH, fmt_interval, fmt_pct, write_frame, write_per_seed, write_primary, write_stats
+from rankrl.report.tables import (
+    DASH,
+    fmt_interval,
+    fmt_pct,
+    write_frame,
+    write_grid,
+    write_per_seed,
+    write_primary,
+    write_stats,
+)
 
 PROFILE_TAUS = np.linspace(0.0, 1.0, 101)
 
@@ -103,15 +123,16 @@ class _Context:
     @cached_property
     def paper_table(self) -> pd.DataFrame:
         """:func:`compare_with_paper` of these runs (read once: two sections use it)."""
-        return compare_with_paper(self.runs, self._paper_runs)
+        return compare_with_paper(self.runs, self.paper_runs)
 
     @cached_property
     def left_out_of_paper(self) -> pd.DataFrame:
         """The runs of the paper's cells that start elsewhere (:func:`not_comparable`)."""
-        return not_comparable(self.runs, self._paper_runs)
+        return not_comparable(self.runs, self.paper_runs)
 
     @cached_property
-    def _paper_runs(self) -> pd.DataFrame:
+    def paper_runs(self) -> pd.DataFrame:
+        """The paper's per-seed final success (:func:`paper_results`)."""
         return paper_results()
 
     def missing(self, note: str) -> str:
@@ -183,7 +204,30 @@ def _final_success(ctx: _Context) -> str:
     ctx.report.figures.append(plots.final_success_bars(ctx.runs, ctx.labels, ctx.tasks, ctx.figure("final_success")))
     return ("## Final success rate (mean ± SEM across seeds)\n\n" + write_primary(ctx.runs, ctx.tables)
             + "\nBold: the best configuration of each task that learns its reward (Oracle, trained on the true "
-            "reward, is the reference).\n\n![final success](figures/final_success.png)\n")
+            "reward, is the reference).\n\n" + _teacher_agreement(ctx) + "![final success](figures/final_success.png)\n")
+
+
+AGREEMENT_TITLE = "Teacher's agreement with the true order (pairs)"
+
+
+def _teacher_agreement(ctx: _Context) -> str:
+    """Beside the success table: how often the teacher ordered the pairs of frames it was shown correctly."""
+    if not has_metric(ctx.runs, "label_pairwise_accuracy"):
+        return ""
+    quality = quality_table(ctx.runs)
+    cells = {(t, lb): fmt_pct(m, e) for t, lb, m, e in zip(quality["task"], quality["label"],
+                                                            quality["label_pairwise_accuracy"],
+                                                            quality["label_pairwise_accuracy_sem"])}
+    labels = [lb for lb in ctx.labels if lb in set(quality["label"])]
+    quality[["task", "label", "n", "label_pairwise_accuracy", "label_pairwise_accuracy_sem"]].to_csv(
+        ctx.tables / "teacher_agreement.csv", index=False)
+    table = write_grid(labels, ordered_tasks(quality), cells, set(), ctx.tables, "teacher_agreement",
+                       f"{AGREEMENT_TITLE} (%, mean ± SEM across seeds)")
+    return (f"**{AGREEMENT_TITLE}** (%, mean ± SEM across seeds)\n\n{table}\nPer run, `summary.json`'s "
+            "`label_pairwise_accuracy`: over the queries the teacher answered in the run, the fraction of pairs of "
+            "the query's frames (frames of the run's replay buffer) that it ordered as their true progress does, "
+            "pairs of equal progress left out, averaged over queries; then the mean over seeds. The section "
+            "\"Label quality\" has Kendall's τ and top-1 accuracy.\n\n")
 
 
 def _learning_curves(ctx: _Context) -> str:
@@ -242,9 +286,31 @@ def _steps(low: int, high: int) -> str:
     return f"{low:,}" if low == high else f"{low:,}–{high:,}"
 
 
+def _beside_paper(ctx: _Context, runs: pd.DataFrame) -> bool:
+    """Whether these runs' curve statistics are shown beside the paper's numbers (they may be compared with it)."""
+    return ctx.paper and bool(comparable_with_paper(runs).all()) and not ctx.paper_table.empty
+
+
+def _paper_iqm(ctx: _Context, runs: pd.DataFrame, label: str) -> str:
+    """The IQM [95 % stratified-bootstrap CI] of the paper's final success for ``label`` over the tasks these
+    runs have it on (a dash where the paper lacks one of them)."""
+    here = runs[runs["label"] == label]
+    key, tasks = here["key"].iloc[0], sorted(set(here["task"]))
+    paper = ctx.paper_runs
+    theirs = [paper.loc[(paper["task"] == t) & (paper["key"] == key), "final_success"].to_numpy(float) for t in tasks]
+    if any(values.size == 0 for values in theirs):
+        return DASH
+    interval = aggregate_with_ci(theirs, "iqm", ctx.bootstrap_reps, ctx.seed)
+    return fmt_interval(interval.point, interval.low, interval.high)
+
+
 def _cell_tables(ctx: _Context, runs: pd.DataFrame, slug: str) -> str:
     """One table per measure (every statistic per cell) and one across tasks, for one start protocol."""
     cells = cell_table(runs, ctx.bootstrap_reps, ctx.seed)
+    paper = _beside_paper(ctx, runs)
+    paper_final = {(t, lb): fmt_pct(m, e) for t, lb, m, e in zip(ctx.paper_table["task"], ctx.paper_table["label"],
+                                                                 ctx.paper_table["paper_mean"],
+                                                                 ctx.paper_table["paper_sem"])} if paper else {}
     parts = []
     for measure, title in MEASURE_TITLES.items():
         shown = pd.DataFrame({
@@ -260,6 +326,8 @@ def _cell_tables(ctx: _Context, runs: pd.DataFrame, slug: str) -> str:
         for statistic, name in zip(IQM_STATISTICS, ("IQM final [95 % CI]", "IQM last 3 [95 % CI]")):
             col = column(statistic, measure)
             shown[name] = [fmt_interval(*v) for v in cells[[f"{col}_iqm", f"{col}_iqm_low", f"{col}_iqm_high"]].to_numpy()]
+        if paper and measure == "any":  # the paper measured success at any step
+            shown["Paper final"] = [paper_final.get((t, lb), DASH) for t, lb in zip(cells["task"], cells["label"])]
         raw = cells[["task", "label", "n", "last_step_min", "last_step_max", f"binary_{measure}"]
                     + [c for c in cells.columns if f"_{measure}_" in c]]  # final_any_mean, ..., last3_any_iqm_high
         table = write_frame(shown, ctx.tables, f"curve_stats_{slug}_{measure}", f"Success (%), {title}",
@@ -273,6 +341,8 @@ def _cell_tables(ctx: _Context, runs: pd.DataFrame, slug: str) -> str:
             mark = f" {BINARY_MARK}" if across[f"binary_{measure}"].all() else ""
             shown[f"{name}, {'any step' if measure == 'any' else 'end'}{mark}"] = [
                 fmt_interval(*v) for v in across[[f"{col}_iqm", f"{col}_iqm_low", f"{col}_iqm_high"]].to_numpy()]
+    if paper:
+        shown["Paper IQM final [95 % CI]"] = [_paper_iqm(ctx, runs, label) for label in across["label"]]
     table = write_frame(shown, ctx.tables, f"curve_stats_{slug}_across_tasks", "IQM success (%) across tasks",
                         {c: "d" if c in ("tasks", "runs") else "" for c in shown.columns}, raw=across)
     parts.append("**Across tasks** (IQM over all runs of all tasks [95 % stratified-bootstrap CI], %)\n\n" + table)
@@ -291,7 +361,11 @@ def _curve_statistics(ctx: _Context, single: bool) -> str:
                                   "no last-three mean, area under the curve or IQM of them.")
     for protocol, group in groups:
         text += f"### Starts: {describe(protocol)}\n\n" + _cell_tables(ctx, group, protocol_slug(protocol)) + "\n"
-    return text + CURVE_STATS_METHODS.format(reps=ctx.bootstrap_reps, seed=ctx.seed) + "\n"
+    paper = (" Paper final: the paper's final success, mean ± SEM over its seeds (`rankrl/data/paper_results.csv`), "
+             "where these runs may be compared with it (section \"Comparison with the paper\"); the paper published no "
+             "curves, so it has no last-three mean or AUC. Paper IQM final: the IQM of its final successes over the "
+             "same tasks, with the same bootstrap." if any(_beside_paper(ctx, group) for _, group in groups) else "")
+    return text + CURVE_STATS_METHODS.format(reps=ctx.bootstrap_reps, seed=ctx.seed) + paper + "\n"
 
 
 def _paired_tests(ctx: _Context, stats: pd.DataFrame, comparisons: Sequence[Comparison]) -> str:
@@ -303,12 +377,25 @@ def _paired_tests(ctx: _Context, stats: pd.DataFrame, comparisons: Sequence[Comp
             "`rankrl report --compare 'KEY vs KEY'` adds a test.")
     if stats.empty:
         return text + ctx.missing("No comparison had two or more matched seeds: no tests.")
+    paper = ("\n\nPaper columns: the same tests, and their MDE, on the paper's per-seed final success "
+             "(`rankrl/data/paper_results.csv`), with Holm's adjustment over the tests of the same family that the "
+             "paper's data holds; empty where "
+             "the paper lacks a side or these runs may not be compared with it (section \"Comparison with the "
+             "paper\"). The paper's own Holm family was PL vs BT-Kwise at its nine K and task pairs."
+             if "paper_p" in stats else "")
     return text + write_stats(stats, ctx.tables) + (
         "\nTwo-sided paired t-tests (`scipy.stats.ttest_rel`) with the seed as the unit: runs of the two "
         "configurations with the same seed form a pair, df = pairs − 1. p (Holm) is Holm's step-down adjustment "
-        "(`statsmodels.stats.multitest.multipletests(method='holm')`) within each family; the default family is "
-        "PL vs BT-Kwise at every K on every task, separately for each M and sampling. Δ mean is the first minus "
-        "the second configuration.\n")
+        "(`statsmodels.stats.multitest.multipletests(method='holm')`) within each family; the default families are "
+        "PL vs BT-Kwise at every K on every task, and PL and BT-Kwise vs BT-Pairwise at the same M, separately for "
+        "each M and sampling. Δ mean is the first minus the second configuration.\n\n"
+        f"MDE: the smallest difference in means these seeds could have detected: the difference that a two-sided "
+        f"paired t-test of the n pairs detects with power {POWER} at level α / m, where α = {ALPHA} and m is the "
+        f"number of defined tests in the family (a test with p below α / m is rejected by Holm's procedure whatever "
+        f"the family's other tests give), given the standard deviation of the paired differences (ddof = 1). It is "
+        f"the effect size d that `statsmodels.stats.power.TTestPower().solve_power` finds, times that standard "
+        f"deviation. A difference smaller than the MDE is not detectable at this n."
+        + paper + "\n")
 
 
 def _aggregates(ctx: _Context) -> str:
@@ -349,7 +436,32 @@ def _teacher_cost(ctx: _Context) -> str:
     return text + table + (
         "\nPer run (mean ± SEM over runs): teacher requests, input and output tokens, estimated cost (USD, from the "
         "price table the runs used); cost_total sums all runs; success per 1k requests is the mean final success "
-        "(fraction) per 1000 teacher requests.\n\n![teacher cost](figures/teacher_cost.png)\n")
+        "(fraction) per 1000 teacher requests.\n\n" + _teacher_calls(ctx) + "![teacher cost](figures/teacher_cost.png)\n")
+
+
+def _teacher_calls(ctx: _Context) -> str:
+    """Teacher calls per run beside the paper's (its 182, 728 and 1,456)."""
+    calls = calls_table(ctx.runs)
+
+    def count(x: float) -> str:
+        return DASH if pd.isna(x) else f"{x:,.0f}"
+
+    shown = pd.DataFrame({
+        "Method": calls["label"],
+        "runs": calls["runs"],
+        "calls per run": [count(lo) if lo == hi or pd.isna(lo) else f"{count(lo)}–{count(hi)}"
+                          for lo, hi in zip(calls["calls_min"], calls["calls_max"])],
+        "paper's protocol": [count(x) for x in calls["paper"]],
+        "paper states": [count(x) for x in calls["paper_stated"]],
+    })
+    table = write_frame(shown, ctx.tables, "teacher_calls", "Teacher calls per run and the paper's",
+                        {"Method": "", "runs": "d", "calls per run": "", "paper's protocol": "", "paper states": ""},
+                        raw=calls)
+    return ("**Teacher calls per run**\n\n" + table + "\nCalls per run: `summary.json`'s `teacher_requests` (a range "
+            "where the runs differ; a simulated teacher counts the calls a VLM would need). Paper's protocol: one run "
+            "of the configuration under the paper's schedule, 182 feedback iterations (200 of 500 steps, 18 of warm-up) "
+            "× M × calls per query (2 for RL-VLM-F's analysis and label calls, else 1). Paper states: the counts the "
+            "paper gives (PL with M = 1: 182 calls; BT-Pairwise: 728; RL-VLM-F: 1,456).\n\n")
 
 
 def _label_quality(ctx: _Context) -> str:
@@ -503,6 +615,9 @@ def build_report(
     _csv_ints(runs[RESULT_COLUMNS + ["sampling", *PROTOCOL_COLUMNS, "label"] + extra]).to_csv(out / "runs.csv",
                                                                                               index=False)
     report.stats = run_comparisons(runs, comparisons, base)
+    if paper:
+        left_out = set(zip(ctx.left_out_of_paper["task"], ctx.left_out_of_paper["key"]))
+        report.stats = beside_paper(report.stats, run_comparisons(ctx.paper_runs, comparisons, base), left_out)
     report.stats.to_csv(out / "stats.csv", index=False)
     report.files += [out / "final_success.csv", out / "runs.csv", out / "stats.csv"]
 

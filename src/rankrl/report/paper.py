@@ -15,10 +15,12 @@ final success against the paper's per-seed values.
 from __future__ import annotations
 
 from importlib import resources
+from typing import Optional
 
 import numpy as np
 import pandas as pd
 
+from rankrl.config import apply_overrides, paper_preset
 from rankrl.report.load import read_results_csv
 from rankrl.report.naming import task_sort_key
 from rankrl.report.protocol import comparable_with_paper, single_start
@@ -28,6 +30,22 @@ COMPARISON_COLUMNS = ["task", "label", "key", "ours_n", "ours_mean", "ours_sem",
                       "difference", "t", "df", "p", "p_holm", "undefined"]
 """The paper_comparison table: ``difference`` is ours minus the paper's; t, df and p are Welch's
 (``undefined`` says why where they are NaN); ``p_holm`` is Holm's adjustment over the table's tests."""
+
+
+PAPER_STATED_CALLS = {"pl-k3-m1": 182, "bt-pairwise-m4": 728, "rl-vlm-f-m4": 1456}
+"""The teacher calls per run that the paper states, by configuration key (Results, "Effects of Feedback
+Budget": PL with M = 1 "required only 182 VLM calls, compared with 728 for BT-Pairwise and 1,456 for
+RL-VLM-F"; both at M = 4)."""
+
+
+def paper_calls(method: str, k: Optional[int], m: int) -> int:
+    """Teacher calls of one run of a configuration under the paper's protocol: its feedback iterations
+    (200 of 500 steps, 18 of them warm-up: 182) x M x calls per query, as the sweep's estimate counts them
+    for the ``paper`` preset (:func:`rankrl.sweep.estimate.estimate_run`)."""
+    from rankrl.sweep.estimate import estimate_run
+
+    overrides: dict[str, object] = {"loop.method": method, "loop.m": m, **({"loop.k": k} if k is not None else {})}
+    return estimate_run(apply_overrides(paper_preset(), overrides)).requests
 
 
 def paper_results_path() -> str:

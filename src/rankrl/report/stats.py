@@ -7,6 +7,9 @@ stratified bootstrap confidence intervals, and performance profiles.
   samples; Welch-Satterthwaite df.  Undefined (NaN, with the reason) when a side has fewer
   than two values or neither side varies.
 * Holm: ``statsmodels.stats.multitest.multipletests(p, method="holm")`` within a family.
+* Minimal detectable difference of a paired test: the effect size d that
+  ``statsmodels.stats.power.TTestPower().solve_power`` finds for n pairs, a two-sided level and a
+  power, times the sample SD (ddof = 1) of the paired differences.
 * IQM: ``rliable.metrics.aggregate_iqm`` (the 25 % trimmed mean), over all runs of all tasks.
 * Stratified bootstrap: ``rliable.library.get_interval_estimates`` with a list of per-task
   score arrays (rliable's ``StratifiedIndependentBootstrap``: each task's runs are resampled
@@ -31,6 +34,7 @@ import numpy as np
 from rliable import library, metrics
 from scipy.stats import ttest_ind, ttest_rel
 from statsmodels.stats.multitest import multipletests
+from statsmodels.stats.power import TTestPower
 
 
 def mean_sem(values: Sequence[float] | np.ndarray) -> tuple[float, float]:
@@ -51,6 +55,8 @@ class PairedTest:
     n: int
     mean_a: float
     mean_b: float
+    sd_diff: float
+    """Sample standard deviation (ddof = 1) of the paired differences ``a - b``."""
 
     @property
     def mean_diff(self) -> float:
@@ -68,7 +74,23 @@ def paired_ttest(a: Sequence[float], b: Sequence[float]) -> PairedTest:
     else:
         result = ttest_rel(x, y, alternative="two-sided")
         t, p = float(result.statistic), float(result.pvalue)
-    return PairedTest(t=t, df=int(x.size - 1), p=p, n=int(x.size), mean_a=float(x.mean()), mean_b=float(y.mean()))
+    return PairedTest(t=t, df=int(x.size - 1), p=p, n=int(x.size), mean_a=float(x.mean()), mean_b=float(y.mean()),
+                      sd_diff=float(diff.std(ddof=1)))
+
+
+def detectable_difference(sd_diff: float, n: int, alpha: float, power: float = 0.8) -> float:
+    """The smallest mean paired difference that a two-sided paired t-test of ``n`` pairs at level ``alpha``
+    detects with probability ``power``, when the differences have standard deviation ``sd_diff``.
+
+    The standardised effect d solves power(d) = ``power`` for the one-sample t-test of the differences
+    (``statsmodels.stats.power.TTestPower``: noncentral t with df = n - 1 and noncentrality d sqrt(n));
+    the difference is d times ``sd_diff``.  NaN where it is undefined: fewer than two pairs, or
+    differences without spread (then the test itself is undefined).
+    """
+    if n < 2 or not np.isfinite(sd_diff) or sd_diff <= 0:
+        return float("nan")
+    d = TTestPower().solve_power(effect_size=None, nobs=n, alpha=alpha, power=power, alternative="two-sided")
+    return float(d) * float(sd_diff)
 
 
 @dataclass

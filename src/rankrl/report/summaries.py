@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 
 from rankrl.report.naming import METHOD_NAMES, ordered_labels, ordered_tasks
+from rankrl.report.paper import PAPER_STATED_CALLS, paper_calls
 from rankrl.report.stats import aggregate_with_ci, mean_sem
 
 
@@ -56,6 +57,28 @@ def cost_table(runs: pd.DataFrame) -> pd.DataFrame:
         row["success_per_1k_requests"] = 1000 * row["success"] / row["requests"] if row["requests"] else np.nan
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def calls_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Teacher calls per run of each configuration that asks a teacher, beside the paper's.
+
+    ``calls_min``, ``calls_max``: the fewest and most ``teacher_requests`` of its runs; ``paper``: the
+    calls of one run under the paper's protocol (:func:`rankrl.report.paper.paper_calls`);
+    ``paper_stated``: the count the paper states for the configuration, where it states one.
+    """
+    rows = []
+    asked = runs[runs["method"] != "oracle"]
+    for label in ordered_labels(asked):
+        here = asked[asked["label"] == label]
+        first = here.iloc[0]
+        k = None if pd.isna(first["k"]) else int(first["k"])
+        calls = here["teacher_requests"].dropna() if "teacher_requests" in here else pd.Series(dtype=float)
+        rows.append({"label": label, "key": first["key"], "runs": len(here),
+                     "calls_min": calls.min() if len(calls) else np.nan,
+                     "calls_max": calls.max() if len(calls) else np.nan,
+                     "paper": paper_calls(first["method"], k, int(first["m"])),
+                     "paper_stated": PAPER_STATED_CALLS.get(first["key"], np.nan)})
+    return pd.DataFrame(rows, columns=["label", "key", "runs", "calls_min", "calls_max", "paper", "paper_stated"])
 
 
 def quality_table(runs: pd.DataFrame) -> pd.DataFrame:

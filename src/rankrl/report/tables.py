@@ -135,18 +135,25 @@ def _latex_cell(text: str, bold: bool) -> str:
     return rf"$\mathbf{{{math}}}$" if bold else f"${math}$"
 
 
+def write_grid(labels: Sequence[str], tasks: Sequence[str], cells: dict[tuple[str, str], str], bold: set, out: Path,
+               name: str, caption: str) -> str:
+    """``name``.tex of a configuration x task table of formatted cells (``bold``: (task, label) cells set
+    in bold); returns the Markdown table."""
+    header = ["Method"] + [task_title(t) for t in tasks]
+    tex_rows = [[_latex_label(lb)] + [_latex_cell(cells.get((t, lb), DASH), (t, lb) in bold) for t in tasks]
+                for lb in labels]
+    (out / f"{name}.tex").write_text(latex(header, tex_rows, caption, f"tab:{name}"))
+    md_rows = [[lb] + [(f"**{cells[(t, lb)]}**" if (t, lb) in bold else cells.get((t, lb), DASH)) for t in tasks]
+               for lb in labels]
+    return markdown(header, md_rows)
+
+
 def write_primary(runs: pd.DataFrame, out: Path) -> str:
     """primary_success.{csv,tex}; returns the Markdown table."""
     summary_table(runs).to_csv(out / "primary_success.csv", index=False)
     labels, tasks, cells, bold = primary_grid(runs)
-    header = ["Method"] + [task_title(t) for t in tasks]
-    tex_rows = [[_latex_label(lb)] + [_latex_cell(cells.get((t, lb), DASH), (t, lb) in bold) for t in tasks]
-                for lb in labels]
-    (out / "primary_success.tex").write_text(
-        latex(header, tex_rows, "Final success rates (%, mean ± SEM across seeds)", "tab:primary_success"))
-    md_rows = [[lb] + [(f"**{cells[(t, lb)]}**" if (t, lb) in bold else cells.get((t, lb), DASH)) for t in tasks]
-               for lb in labels]
-    return markdown(header, md_rows)
+    return write_grid(labels, tasks, cells, bold, out, "primary_success",
+                      "Final success rates (%, mean ± SEM across seeds)")
 
 
 def write_per_seed(runs: pd.DataFrame, out: Path) -> dict[str, str]:
@@ -169,20 +176,33 @@ def write_per_seed(runs: pd.DataFrame, out: Path) -> dict[str, str]:
 
 
 def write_stats(stats: pd.DataFrame, out: Path) -> str:
-    """paired_tests.tex; returns the Markdown table (stats.csv is written by the report itself)."""
-    header = ["Task", "Comparison", "n", "Δ mean (pp)", "t", "df", "p", "p (Holm)", "Family"]
+    """paired_tests.tex; returns the Markdown table (stats.csv is written by the report itself).
+
+    The paper's columns are shown when ``stats`` has them (:func:`rankrl.report.compare.beside_paper`).
+    """
+    paper = "paper_p" in stats
+    header = ["Task", "Comparison", "n", "Δ mean (pp)", "t", "df", "p", "p (Holm)", "MDE (pp)", "Family"]
+    header += ["paper Δ (pp)", "paper p", "paper p (Holm)", "paper MDE (pp)"] if paper else []
 
     def num(x: float, digits: int = 3) -> str:
         return DASH if pd.isna(x) else f"{x:.{digits}f}"
 
-    rows = [[task_title(r.task), r.comparison, str(r.n), num(100 * r.mean_diff, 1), num(r.t), str(r.df), num(r.p),
-             num(r.p_holm), r.family] for r in stats.itertuples()]
-    tex_rows = [[latex_escape(c) if i in (0, 8) else (_latex_vs(c) if i == 1 else c.replace(DASH, "--"))
+    rows = []
+    for r in stats.itertuples():
+        row = [task_title(r.task), r.comparison, str(r.n), num(100 * r.mean_diff, 1), num(r.t), str(r.df), num(r.p),
+               num(r.p_holm), num(100 * r.mde, 1), r.family]
+        if paper:
+            row += [num(100 * r.paper_mean_diff, 1), num(r.paper_p), num(r.paper_p_holm), num(100 * r.paper_mde, 1)]
+        rows.append(row)
+    family = header.index("Family")
+    tex_rows = [[latex_escape(c) if i in (0, family) else (_latex_vs(c) if i == 1 else c.replace(DASH, "--"))
                  for i, c in enumerate(row)] for row in rows]
-    tex_header = ["Task", "Comparison", "$n$", r"$\Delta$ mean (pp)", "$t$", "df", "$p$", r"$p_{\mathrm{Holm}}$", "Family"]
+    tex_header = ["Task", "Comparison", "$n$", r"$\Delta$ mean (pp)", "$t$", "df", "$p$", r"$p_{\mathrm{Holm}}$",
+                  "MDE (pp)", "Family"]
+    tex_header += [r"paper $\Delta$ (pp)", "paper $p$", r"paper $p_{\mathrm{Holm}}$", "paper MDE (pp)"] if paper else []
     (out / "paired_tests.tex").write_text(latex(tex_header, tex_rows, "Two-sided paired t-tests, seed as the unit",
                                                 "tab:paired_tests"))
-    return markdown(header, rows, "llrrrrrrl")
+    return markdown(header, rows, "llrrrrrrrl" + "r" * (len(header) - family - 1))
 
 
 def _latex_vs(text: str) -> str:

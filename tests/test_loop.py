@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from loop_configs import tiny_config
+from loop_configs import STATE_RUN, record_answers, tiny_config
 from rankrl.checkpoint import latest_checkpoint
 from rankrl.config import TrainConfig
 from rankrl.feedback import calls_per_query
@@ -249,3 +249,27 @@ def test_async_feedback_resumes_with_the_answers_it_was_waiting_for(tmp_path):
     assert resumed._pending is not None and resumed._pending.results is not None
     resumed.run(progress_bar=False)
     assert _numbers(tmp_path / "cut") == _numbers(tmp_path / "whole")
+
+
+def test_the_summarys_label_agreement_is_the_teachers_on_the_frames_it_was_shown(tmp_path):
+    """summary.json's label_pairwise_accuracy: per answered query, the fraction of its pairs of frames of
+    different progress that the answer orders as the progress does; then the mean over those queries."""
+    cfg = tiny_config(**{**STATE_RUN, "loop.method": "bt-kwise", "teacher.beta": 5.0})
+    trainer = Trainer(cfg, tmp_path)
+    asked = record_answers(trainer)
+    summary = trainer.run(progress_bar=False)
+    accuracies = []
+    for query, result in asked:
+        position = {frame: rank for rank, frame in enumerate(result.ranking)}
+        progress = query.progress
+        right = wrong = 0
+        for i in range(len(progress)):
+            for j in range(len(progress)):
+                if progress[i] - progress[j] > 1e-6:  # frame i is truly ahead of frame j
+                    right += position[i] < position[j]
+                    wrong += position[i] > position[j]
+        if right + wrong:
+            accuracies.append(right / (right + wrong))
+    assert len(asked) == 4 * 3 and len(accuracies) >= 3  # Reach's frames often show no progress at all
+    assert summary["label_pairwise_accuracy"] == pytest.approx(np.mean(accuracies))
+    assert 0 < summary["label_pairwise_accuracy"] < 1  # the stochastic teacher errs on these frames

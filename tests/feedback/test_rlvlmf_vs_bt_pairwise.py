@@ -27,7 +27,7 @@ from typing import Any, Optional
 import numpy as np
 import pytest
 
-from loop_configs import tiny_config
+from loop_configs import STATE_RUN, record_answers, tiny_config
 from rankrl.config import TeacherConfig
 from rankrl.loop import Trainer
 from rankrl.teachers import Query, SimulatedTeacher
@@ -101,33 +101,11 @@ def test_a_spend_cap_holds_half_as_many_rlvlmf_queries():
 
 # --------------------------------------------------------------------------- whole runs
 
-RUN = {
-    "reward.input": "state",  # the simulated teacher ranks by progress: no frames need rendering
-    "log.video_every": 0,
-    "sac.updates_per_step": 0.25,
-    "loop.total_steps": 500,
-    "loop.warmup_iterations": 1,
-    "loop.m": 3,
-    "eval.every_iterations": 2,
-    "eval.episodes": 1,
-    "log.checkpoint_every": 5,
-}
-"""tests/loop_configs.py's tiny Reach run, cut to one warm-up and four feedback iterations of M = 3 pairs."""
-
-
-@dataclass
-class Asked:
-    """One query as the teacher saw it, and its answer."""
-
-    query_id: str
-    uids: list[int]
-    progress: list[float]
-    result: TeacherResult
-
 
 @dataclass
 class Run:
-    asked: list[Asked]
+    asked: list[tuple[Query, TeacherResult]]
+    """Every query the teacher was asked, with its answer."""
     summary: dict[str, Any]
     labels: list[tuple[int, int, int, float]]
     """(iteration, uid a, uid b, label) of every stored pair."""
@@ -135,17 +113,10 @@ class Run:
 
 
 def _train(method: str, teacher: dict[str, Any], run_dir: Path) -> Run:
-    cfg = tiny_config(**{"loop.method": method, **RUN, **{f"teacher.{k}": v for k, v in teacher.items()}})
+    """tests/loop_configs.py's short Reach run with a state reward: four feedback iterations of M = 3 pairs."""
+    cfg = tiny_config(**{"loop.method": method, **STATE_RUN, **{f"teacher.{k}": v for k, v in teacher.items()}})
     trainer = Trainer(cfg, run_dir)
-    asked: list[Asked] = []
-    answer = trainer.teacher.answer
-
-    def recording(queries: list[Query]) -> list[TeacherResult]:
-        results = answer(queries)
-        asked.extend(Asked(q.query_id, q.uids, q.progress, r) for q, r in zip(queries, results))
-        return results
-
-    trainer.teacher.answer = recording  # type: ignore[method-assign]
+    asked = record_answers(trainer)
     summary = trainer.run(progress_bar=False)
     table = trainer.dataset.pair_table()
     labels = [(int(i), int(a), int(b), float(v)) for i, (a, b), v in zip(table.iteration, table.uids, table.label)]
@@ -164,7 +135,7 @@ def _without_cost(result: TeacherResult) -> TeacherResult:
 
 def _first_tie(run: Run) -> Optional[int]:
     """The iteration of the first query the teacher answered with a tie (None: no tie)."""
-    return next((_iteration(a.query_id) for a in run.asked if a.result.tie), None)
+    return next((_iteration(q.query_id) for q, r in run.asked if r.tie), None)
 
 
 RUN_NUMBERS = ("final_success_rate", "final_success_rate_final", "final_mean_return", "final_mean_progress", "labels",
@@ -179,15 +150,15 @@ def test_rlvlmf_and_bt_pairwise_runs_are_one_run_until_the_first_tie(tmp_path, n
     pairwise = _train("bt-pairwise", settings, tmp_path / "bt-pairwise")
     rlvlmf = _train("rl-vlm-f", settings, tmp_path / "rl-vlm-f")
     assert len(pairwise.asked) == len(rlvlmf.asked) == 4 * 3
-    assert [a.query_id for a in pairwise.asked] == [a.query_id for a in rlvlmf.asked]
-    assert all((p.result.requests, r.result.requests) == (1, 2) for p, r in zip(pairwise.asked, rlvlmf.asked))
+    assert [q.query_id for q, _ in pairwise.asked] == [q.query_id for q, _ in rlvlmf.asked]
+    assert all((p.requests, r.requests) == (1, 2) for (_, p), (_, r) in zip(pairwise.asked, rlvlmf.asked))
     assert rlvlmf.summary["teacher_requests"] == 2 * pairwise.summary["teacher_requests"] == 2 * 4 * 3
 
     first_tie = _first_tie(pairwise)
     assert (first_tie is not None) == ties
     if first_tie is None:  # the same queries, answers, labels, reward and policy: the same run
-        for p, r in zip(pairwise.asked, rlvlmf.asked):
-            assert (p.uids, p.progress, _without_cost(p.result)) == (r.uids, r.progress, _without_cost(r.result))
+        for (pq, p), (rq, r) in zip(pairwise.asked, rlvlmf.asked):
+            assert (pq.uids, pq.progress, _without_cost(p)) == (rq.uids, rq.progress, _without_cost(r))
         assert pairwise.labels == rlvlmf.labels and len(pairwise.labels) == 4 * 3
         assert pairwise.eval_rows == rlvlmf.eval_rows
         assert {k: pairwise.summary[k] for k in RUN_NUMBERS} == {k: rlvlmf.summary[k] for k in RUN_NUMBERS}
@@ -195,14 +166,14 @@ def test_rlvlmf_and_bt_pairwise_runs_are_one_run_until_the_first_tie(tmp_path, n
         return
     # Up to and including the first tie's iteration the queries are the same (they are drawn before
     # the iteration's answers are stored); there every tie is RL-VLM-F's abstention, all else equal.
-    for p, r in zip(pairwise.asked, rlvlmf.asked):
-        if _iteration(p.query_id) > first_tie:
+    for (pq, p), (rq, r) in zip(pairwise.asked, rlvlmf.asked):
+        if _iteration(pq.query_id) > first_tie:
             break
-        assert (p.uids, p.progress) == (r.uids, r.progress)
-        if p.result.tie:
-            assert r.result.abstained and r.result.reason in ("equal", "all-equal")
+        assert (pq.uids, pq.progress) == (rq.uids, rq.progress)
+        if p.tie:
+            assert r.abstained and r.reason in ("equal", "all-equal")
         else:
-            assert _without_cost(p.result) == _without_cost(r.result)
+            assert _without_cost(p) == _without_cost(r)
     upto = [label for label in pairwise.labels if label[0] <= first_tie]
     assert [label for label in upto if label[3] != 0.5] == [label for label in rlvlmf.labels if label[0] <= first_tie]
     assert any(label[3] == 0.5 for label in upto)

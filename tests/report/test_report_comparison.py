@@ -20,7 +20,8 @@ D, C, B = "drawer-open", "door-close", "button-press"
 TASKS = (D, C, B)
 # (method, K, M) -> task -> final success per seed 0, 1, ...
 FINAL = {
-    ("pl", 4, 4): {D: [0.90, 0.85, 1.00, 0.75, 0.95], C: [0.60, 0.25, 0.45, 0.55, 0.70], B: [0.40, 0.65, 0.20, 0.55, 0.35]},
+    ("pl", 4, 4): {D: [0.90, 0.85, 1.00, 0.75, 0.95], C: [0.60, 0.25, 0.45, 0.55, 0.70],
+                   B: [0.40, 0.65, 0.20, 0.55, 0.35]},
     ("bt-kwise", 4, 4): {D: [0.80, 0.90, 0.70, 0.50, 0.85], C: [0.55, 0.35, 0.15, 0.60, 0.40],
                          B: [0.30, 0.45, 0.25, 0.60, 0.05]},
     ("bt-pairwise", None, 4): {D: [0.70, 0.75, 0.65, 0.55, 0.80], C: [0.20, 0.10, 0.40, 0.05, 0.30],
@@ -184,11 +185,11 @@ def test_each_test_is_set_beside_the_same_test_on_the_papers_seeds(report):
 
 def test_a_test_without_spread_leaves_its_family_and_has_no_detectable_difference(tmp_path):
     root = tmp_path / "runs"
-    for seed in range(4):
-        write_run(root, D, "pl", seed, 0.50 + 0.10 * seed, overrides={"teacher.beta": 5.0}, **PAPER_STARTS)
-        write_run(root, D, "bt-kwise", seed, 0.40 + 0.10 * seed, overrides={"teacher.beta": 5.0}, **PAPER_STARTS)
-        write_run(root, C, "pl", seed, [0.2, 0.9, 0.4, 0.6][seed], overrides={"teacher.beta": 5.0}, **PAPER_STARTS)
-        write_run(root, C, "bt-kwise", seed, [0.3, 0.5, 0.5, 0.1][seed], overrides={"teacher.beta": 5.0}, **PAPER_STARTS)
+    finals = {(D, "pl"): [0.5, 0.6, 0.7, 0.8], (D, "bt-kwise"): [0.4, 0.5, 0.6, 0.7],  # always 0.1 apart
+              (C, "pl"): [0.2, 0.9, 0.4, 0.6], (C, "bt-kwise"): [0.3, 0.5, 0.5, 0.1]}
+    for (task, method), values in finals.items():
+        for seed, final in enumerate(values):
+            write_run(root, task, method, seed, final, overrides={"teacher.beta": 5.0}, **PAPER_STARTS)
     build_report(load_run_dirs(root), tmp_path / "report", bootstrap_reps=100, paper=False)
     stats = pd.read_csv(tmp_path / "report" / "stats.csv").set_index("task")
     assert np.isnan(stats.loc[D, "p"]) and np.isnan(stats.loc[D, "mde"]) and np.isnan(stats.loc[D, "alpha_level"])

@@ -204,7 +204,8 @@ def _final_success(ctx: _Context) -> str:
     ctx.report.figures.append(plots.final_success_bars(ctx.runs, ctx.labels, ctx.tasks, ctx.figure("final_success")))
     return ("## Final success rate (mean ± SEM across seeds)\n\n" + write_primary(ctx.runs, ctx.tables)
             + "\nBold: the best configuration of each task that learns its reward (Oracle, trained on the true "
-            "reward, is the reference).\n\n" + _teacher_agreement(ctx) + "![final success](figures/final_success.png)\n")
+            "reward, is the reference).\n\n" + _teacher_agreement(ctx)
+            + "![final success](figures/final_success.png)\n")
 
 
 AGREEMENT_TITLE = "Teacher's agreement with the true order (pairs)"
@@ -436,7 +437,8 @@ def _teacher_cost(ctx: _Context) -> str:
     return text + table + (
         "\nPer run (mean ± SEM over runs): teacher requests, input and output tokens, estimated cost (USD, from the "
         "price table the runs used); cost_total sums all runs; success per 1k requests is the mean final success "
-        "(fraction) per 1000 teacher requests.\n\n" + _teacher_calls(ctx) + "![teacher cost](figures/teacher_cost.png)\n")
+        "(fraction) per 1000 teacher requests.\n\n" + _teacher_calls(ctx)
+        + "![teacher cost](figures/teacher_cost.png)\n")
 
 
 def _teacher_calls(ctx: _Context) -> str:
@@ -459,9 +461,9 @@ def _teacher_calls(ctx: _Context) -> str:
                         raw=calls)
     return ("**Teacher calls per run**\n\n" + table + "\nCalls per run: `summary.json`'s `teacher_requests` (a range "
             "where the runs differ; a simulated teacher counts the calls a VLM would need). Paper's protocol: one run "
-            "of the configuration under the paper's schedule, 182 feedback iterations (200 of 500 steps, 18 of warm-up) "
-            "× M × calls per query (2 for RL-VLM-F's analysis and label calls, else 1). Paper states: the counts the "
-            "paper gives (PL with M = 1: 182 calls; BT-Pairwise: 728; RL-VLM-F: 1,456).\n\n")
+            "of the configuration under the paper's schedule, 182 feedback iterations (200 of 500 steps, 18 of "
+            "warm-up) × M × calls per query (2 for RL-VLM-F's analysis and label calls, else 1). Paper states: the "
+            "counts the paper gives (PL with M = 1: 182 calls; BT-Pairwise: 728; RL-VLM-F: 1,456).\n\n")
 
 
 def _label_quality(ctx: _Context) -> str:

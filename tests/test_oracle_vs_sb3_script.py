@@ -86,12 +86,13 @@ def test_a_longer_cached_run_serves_a_shorter_one_but_not_the_reverse(tmp_path, 
 
 @pytest.mark.parametrize(
     "change", [{"loop.seed": 1}, {"sac.batch_size": 64}, {"env.init_states": "mt1"}, {"eval.episodes": 3},
-               {"env.hand_init": "rl-vlm-f"}, {"eval.starts": "training"}]
+               {"env.hand_init": "metaworld"}, {"eval.starts": "training"}]
 )
 def test_any_setting_sb3_reads_gets_its_own_curve(tmp_path, fake_sb3, change):
     base = oracle_config()
     bench.cached_sb3_curve(base, tmp_path)
     changed = apply_overrides(base, change)
+    assert changed != base, f"{change} is the base config's own value: pick another"
     assert bench.sb3_curve_path(tmp_path, changed) != bench.sb3_curve_path(tmp_path, base)
     bench.cached_sb3_curve(changed, tmp_path)
     assert fake_sb3.calls == 2

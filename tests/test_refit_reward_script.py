@@ -21,12 +21,13 @@ def _digests(run_dir: Path) -> dict[str, str]:
 
 def test_refit_reward_reports_each_scale_and_leaves_the_run_untouched(tmp_path, capsys):
     run = tmp_path / "run"
-    train(tiny_config(**{"loop.method": "pl"}), run)
+    config = tiny_config(**{"loop.method": "pl"})
+    train(config, run)
     before = _digests(run)
     assert _load().main([str(run), "--logit-scale", "1", "10", "--replay", "resample", "fixed", "--frames", "200"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert re.match(rf"{re.escape(str(run))}: iteration [1-9]\d*, \d+ frames in the buffer, [1-9]\d* labels, ", out[0]), out[0]
-    assert out[1].startswith("checkpoint (logit_scale 1): tau ")
+    assert out[1].startswith(f"checkpoint (logit_scale {config.reward.logit_scale:g}): tau "), out[1]
     assert [line.split(" (")[0].split(":")[0] for line in out[2:]] == [
         "refit, logit_scale 1", "refit, logit_scale 10", "replay, val_split resample", "replay, val_split fixed"]
     assert all("[0.8,1] " in line for line in out[1:])

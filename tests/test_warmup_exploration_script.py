@@ -40,10 +40,10 @@ def test_a_run_and_a_simulation_are_both_reported(tmp_path, capsys):
     module = _load()
     run = tmp_path / "run"
     train(tiny_config(**{"loop.method": "oracle", "loop.total_steps": 300, "log.video_every": 0}), run)  # 2 warm-up iterations of 100 steps
-    assert module.main([str(run), "--simulate", "reach", "--init-states", "fixed", "--episodes", "1"]) == 0
+    assert module.main([str(run), "--simulate", "reach", "--init-states", "fixed", "--hand-init", "metaworld", "--episodes", "1"]) == 0
     out = capsys.readouterr().out
     assert re.search(rf"{re.escape(str(run))} \(reach-v3, random starts, the run's warm-up policy\): 200 states", out)
-    assert "reach, fixed starts, uniform random actions, 1 episodes: 500 states" in out
+    assert "reach, fixed starts, metaworld hand, uniform random actions, 1 episodes: 500 states" in out
     shares = [float(s) for s in re.findall(r"^\s+(?:hand|gripper|object|object quat|2nd object|previous frame|goal)\s+([\d.]+)%$",
                                            out, re.M)]
     assert len(shares) == 14 and sum(shares) == pytest.approx(200.0, abs=0.2)

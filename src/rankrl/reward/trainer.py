@@ -116,6 +116,7 @@ class InputCache:
         self._sorted_rows = np.zeros(0, np.int64)
         self._data: torch.Tensor | None = None
         self._size = 0
+        self._uid_rank = np.zeros(0, np.int64)
 
     def __len__(self) -> int:
         return self._size
@@ -164,6 +165,18 @@ class InputCache:
         order = np.argsort(all_uids, kind="stable")
         self._sorted_uids, self._sorted_rows = all_uids[order], all_rows[order]
         self._size += n
+        self._uid_rank = np.empty(self._size, np.int64)
+        self._uid_rank[self._sorted_rows] = np.arange(self._size)
+
+    def in_uid_order(self, rows: torch.Tensor) -> torch.Tensor:
+        """``rows`` sorted by their frames' uids.
+
+        A resumed run rebuilds its cache in one pass, so its rows are laid out
+        differently from the uninterrupted run's; a batch put in uid order is the same
+        batch in both, and so scores to the same bits.
+        """
+        rank = torch.as_tensor(self._uid_rank[rows.cpu().numpy()])
+        return rows[torch.argsort(rank).to(rows.device)]
 
 
 # --------------------------------------------------------------------------- queries
@@ -346,7 +359,8 @@ def evaluate_loss(
     """Mean loss term over queries ``ids``, scoring each distinct frame once."""
     split = _split_by_group(ids, _offsets(groups))
     device = cache.device
-    needed = torch.unique(torch.cat([groups[g].rows[torch.as_tensor(l, device=device)].reshape(-1) for g, l in split]))
+    needed = cache.in_uid_order(
+        torch.unique(torch.cat([groups[g].rows[torch.as_tensor(l, device=device)].reshape(-1) for g, l in split])))
     row_scores = torch.zeros(len(cache), device=device)
     row_scores[needed] = score_rows(member, cache, needed, preprocess, chunk)
     total, count = torch.zeros((), device=device), 0

@@ -414,27 +414,27 @@ def paper_preset() -> TrainConfig:
 
 
 def quickstart_preset() -> TrainConfig:
-    """Small and CPU-friendly: PL (K=4, M=4) on Drawer Open from varied starts, a 64x64 image reward, SAC at 2x128, 30,000 steps.
+    """Small and CPU-friendly: PL (K=4, M=8) on Drawer Open from varied starts, a 64x64 image reward, SAC at 2x128, 30,000 steps.
 
     The drawer starts anywhere in Meta-World's range (``env.init_states = random``) and the
     hand next to its handle, as in RL-VLM-F's task file (``env.hand_init = rl-vlm-f``), so the
     warm-up's exploration already moves the drawer and the teacher's labels carry signal from
     the first feedback iteration.  The likelihood's logit scale is 10, as in the published PL
-    runs (docs/reward.md).  For the 10-minute budget on 2 cores: SAC's networks are 2x128,
-    M is the paper's 4 and frames are rendered at the reward's 64x64 (at 2x256, M = 8 and
-    96x96 frames the run learnt as well and took 13 minutes).  Why these and not Door Close,
-    and the runs behind them: docs/learning.md, section 10.
+    runs (docs/reward.md).  SAC's networks are 2x128, for the 10-minute budget on 2 cores (at
+    2x256 the run learnt as well and took 13 minutes); M is 8, not the paper's 4: at M = 4
+    (with 64x64 frames) seed 1 ended at 40 % on one thread.  Why these and not Door Close, and the runs behind
+    them: docs/learning.md, section 10.
     """
     return TrainConfig(
         preset="quickstart",
-        env=EnvConfig(task="drawer-open", image_size=64, init_states="random", hand_init="rl-vlm-f"),
+        env=EnvConfig(task="drawer-open", image_size=96, init_states="random", hand_init="rl-vlm-f"),
         teacher=TeacherConfig(kind="sim"),
         reward=RewardConfig(image_size=64, ensemble_size=3, epochs=25, inference_batch_size=1024, logit_scale=10.0),
         sac=SACConfig(hidden=(128, 128), batch_size=256, updates_per_step=1.0),
         loop=LoopConfig(
             method="pl",
             k=4,
-            m=4,
+            m=8,
             total_steps=30_000,
             steps_per_iteration=500,
             warmup_iterations=4,

@@ -2,9 +2,9 @@
 
 The quickstart is the first thing a user runs, so it gets its own learning test (issue 48).
 It runs the quickstart preset unchanged but for its length, 20,000 of its 30,000 steps, with
-the two seeds side by side on one thread each (about 10 minutes on 2 cores), then compares
+the two seeds side by side on one thread each (under 10 minutes on 2 cores), then compares
 each run's best evaluation with the untrained policy's on the same 10 evaluation starts.
-docs/learning.md, section 9, has the full runs this test is cut from.
+docs/learning.md, section 10, has the full runs this test is cut from (results/quickstart/).
 """
 
 from __future__ import annotations

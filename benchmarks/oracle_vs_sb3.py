@@ -334,7 +334,8 @@ def main() -> None:
                    help="Door Close, paper sizes (3x256, batch 512, 18 warm-up iterations), 15,000 steps, seed 0")
     p.add_argument("--task", default="drawer-open")
     p.add_argument("--init-states", default="fixed", choices=("random", "mt1", "fixed"))
-    p.add_argument("--preset", default="quickstart", help="sizes of both learners: quickstart (2x256, batch 256) or paper (3x256, 512)")
+    p.add_argument("--preset", default="quickstart",
+                   help="sizes of both learners: the quickstart preset's (SAC 2x128, batch 256) or the paper's (3x256, 512)")
     p.add_argument("--steps", type=int, default=None,
                    help="environment steps (default 40,000; with --ours, the run's own, and a smaller value "
                         "compares only the run's first STEPS steps)")
@@ -353,7 +354,7 @@ def main() -> None:
         p.error("--sb3-only needs --ours: the runs whose configs SB3 should match")
     cache = None if args.no_cache else args.sb3_cache
     if args.quick:
-        # At quickstart sizes (2x256, 4 warm-up iterations) neither learner closed the door in
+        # At SAC 2x256 with 4 warm-up iterations (the quickstart's sizes then) neither learner closed the door in
         # 15k steps; at the paper's, rankrl's Oracle did by 10k (results/reproduce).
         args.task, args.preset, args.steps, args.seeds, args.eval_every = "door-close", "paper", 15_000, [0], 2_500
     elif args.steps is None and not args.ours:

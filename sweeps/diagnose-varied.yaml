@@ -14,6 +14,9 @@ overrides:
   env.hand_init: rl-vlm-f
   eval.starts: varied
   loop.total_steps: 40000
+  # the quickstart sizes these runs were published at (the preset has since moved to 2x128, scale 10)
+  sac.hidden: [256, 256]
+  reward.logit_scale: 1.0
   loop.buffer_capacity: 40000
 grid:
   - {tasks: [drawer-open], methods: [oracle], seeds: [0, 1, 2]}

@@ -199,6 +199,7 @@ class Trainer:
         self._pending: Optional[PendingFeedback] = None
         """loop.async_feedback: queries being answered in the background, stored next iteration."""
         self._pending_future: Optional[Future] = None
+        self._counters_before_pending: dict[str, Any] = {}
         self._executor: Optional[ThreadPoolExecutor] = None
         self.unanswered: list[list[Any]] = []  # the results of the latest feedback iterations that got no answer
 
@@ -387,10 +388,18 @@ class Trainer:
         self._pending = None
         if queries:
             self._pending = PendingFeedback(queries, self._captured_inputs(queries), self.iteration)
+            self._counters_before_pending = self.teacher.counters()
             self._pending_future = self._teacher_thread().submit(self.teacher.answer, queries)
         stats.setdefault("queries", 0)
         stats["queries_issued"] = len(queries)
         return stats
+
+    def _logged_counters(self) -> dict[str, Any]:
+        """The teacher's counters as of the answers the run has waited for: answers still in
+        flight are left out, so that the log does not depend on how fast the teacher is."""
+        if self._pending_future is not None:
+            return self._counters_before_pending
+        return self.teacher.counters()
 
     def _teacher_thread(self) -> ThreadPoolExecutor:
         if self._executor is None:
@@ -643,7 +652,7 @@ class Trainer:
         line["sac"] = self.sac_updates(warmup=warm)
         line["env_step"] = self.env_step
         if self.uses_teacher:
-            line["teacher"] = self.teacher.counters()
+            line["teacher"] = self._logged_counters()
             line["dataset"] = {"labels": len(self.dataset)}
         last = self.iteration + 1 == self.n_iterations
         if (self.iteration + 1) % cfg.eval.every_iterations == 0 or last:

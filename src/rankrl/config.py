@@ -422,8 +422,8 @@ def quickstart_preset() -> TrainConfig:
     the first feedback iteration.  The likelihood's logit scale is 10, as in the published PL
     runs (docs/reward.md).  SAC's networks are 2x128, for the 10-minute budget on 2 cores (at
     2x256 the run learnt as well and took 13 minutes); M is 8, not the paper's 4: at M = 4
-    (with 64x64 frames) seed 1 ended at 40 % on one thread.  Why these and not Door Close, and the runs behind
-    them: docs/learning.md, section 10.
+    (with 64x64 frames) seed 1 ended at 40 % on one thread.  Why these and not Door Close,
+    and the runs behind them: docs/learning.md, section 10.
     """
     return TrainConfig(
         preset="quickstart",

@@ -20,7 +20,7 @@ from rankrl.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 # results/ folders made by a sweep file of the same name without --set overrides
-SWEEPS_WITH_RESULTS = ("reproduce", "mt1", "cartpole", "fixed-nowarmup")
+SWEEPS_WITH_RESULTS = ("reproduce", "mt1", "cartpole", "fixed-nowarmup", "varied")
 NOT_COMPARED = {".".join(field) for field in IGNORED_FIELDS}  # where it was written, how it showed progress
 
 

@@ -111,3 +111,34 @@ def test_help_and_bad_options_answer_before_the_heavy_libraries_load(argv, messa
         assert message in result.stderr
     assert "loaded: []" in result.stdout
     assert list(tmp_path.iterdir()) == []  # a refused command writes nothing
+
+
+def _config_fields():
+    """Every field of TrainConfig, its sections included: (dotted name, owning dataclass, field name)."""
+    import dataclasses
+
+    from rankrl.config import TrainConfig
+
+    out = []
+    for f in dataclasses.fields(TrainConfig):
+        out.append((f.name, TrainConfig, f.name))
+        if dataclasses.is_dataclass(f.default_factory if f.default_factory is not dataclasses.MISSING else None):
+            for sub in dataclasses.fields(f.default_factory):
+                out.append((f"{f.name}.{sub.name}", f.default_factory, sub.name))
+    return out
+
+
+def test_every_config_field_has_a_one_line_help_that_help_fields_shows(capsys):
+    from tyro._docstrings import get_field_docstring
+
+    fields = _config_fields()
+    assert len(fields) > 100
+    missing = [name for name, cls, field in fields if not get_field_docstring(cls, field, ())]
+    assert missing == []
+    with pytest.raises(SystemExit) as done:  # tyro prints the help and exits 0
+        main(["train", "--help-fields"])
+    assert done.value.code == 0
+    shown = " ".join(capsys.readouterr().out.split())
+    for flag, words in [("--loop.method", "Feedback method"), ("--loop.warmup-iterations", "(paper: 18)"),
+                        ("--sac.actor-lr", "(paper: 3e-4)"), ("--loop.sampling", "state-diverse")]:
+        assert flag in shown and words in shown, flag

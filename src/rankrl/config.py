@@ -61,6 +61,7 @@ class EnvConfig:
     """Robot arm and gripper: ``transparent``, ``fingertips`` (only the gripper's white and cyan
     fingers drawn), ``ghost`` (partly visible) or ``visible``."""
     max_episode_steps: int = 500
+    """Steps after which an episode is truncated (paper: 500)."""
     init_states: str = "random"
     """Where each episode starts (Meta-World):
     ``random``: a fresh object position from the task's range at every reset (BPref, PEBBLE);
@@ -86,11 +87,17 @@ class RewardConfig:
     image_size: int = 300
     """Side of the square frames the CNN sees (paper: 300)."""
     ensemble_size: int = 3
+    """Reward networks in the ensemble (paper: 3)."""
     lr: float = 3e-4
+    """Adam learning rate of the reward networks (paper: 3e-4)."""
     batch_size: int = 40
+    """Queries per reward-training batch (paper: 40)."""
     epochs: int = 25
+    """Most epochs per reward fit (paper: 25)."""
     patience: int = 5
+    """Epochs without a better validation loss before a fit stops early (paper: 5)."""
     val_fraction: float = 0.2
+    """Share of the queries held out to validate each fit (paper: 0.20)."""
     reward_clip: float = 5.0
     """Learned rewards are clipped to [-reward_clip, reward_clip] after normalisation."""
     logit_scale: float = 1.0
@@ -107,6 +114,7 @@ class RewardConfig:
     fit; ``fixed`` keeps every query on the side it was first drawn for, so a warm-started member
     is never validated on a query it trained on in an earlier fit.  See docs/reward.md."""
     inference_batch_size: int = 512
+    """Frames per batch when relabelling the buffer and scoring queries (paper: 512)."""
     inference_precision: str = "float32"
     """Relabelling and query scoring: ``float32``, or ``bfloat16`` for the network's trunk (its
     convolutions, or the MLP's hidden layers) under autocast, the head in float32.  Training
@@ -116,6 +124,7 @@ class RewardConfig:
     mlp_hidden: tuple[int, ...] = (256, 256, 256)
     """Hidden layers of the state-based MLP reward."""
     device: str = "auto"
+    """Where the reward model runs: ``auto`` (CUDA when available), ``cpu`` or ``cuda``."""
 
 
 @dataclass
@@ -149,19 +158,29 @@ class TeacherConfig:
     api_key_env: str = "OPENAI_API_KEY"
     """Name of the environment variable that holds the API key (the key itself is never stored)."""
     image_detail: str = "original"
+    """Detail level sent with each image: ``original``, ``high``, ``low`` or ``auto`` (paper: original)."""
     reasoning_effort: Optional[str] = None
     """Sent only when set (the paper uses ``none``: no reasoning parameter is sent)."""
     temperature: Optional[float] = None
+    """Sampling temperature sent to the VLM; None sends none (the endpoint's default)."""
     max_output_tokens: Optional[int] = None
+    """Output-token limit sent with each request; None sends none."""
     timeout_s: float = 180.0
+    """Seconds one VLM request may take before it is retried (paper: 180)."""
     workers: int = 5
+    """Queries sent to the VLM concurrently (paper: 5)."""
     requests_per_minute: float = 80.0
+    """Rate limit on VLM requests (paper: 80 per minute)."""
     max_retries: int = 5
+    """Retries of a failed request (with backoff) before the query is discarded."""
     structured_output: bool = True
+    """Ask for the ranking through a JSON schema; a server that rejects it is then asked in free text."""
     jpeg_quality: int = 95
+    """JPEG quality of the frames ``rankrl label`` encodes for the teacher (training runs use ``loop.jpeg_quality``)."""
     prompts_file: Optional[str] = None
     """YAML or JSON file overriding the goal prompt, task descriptions and RL-VLM-F prompts."""
     task_description: Optional[str] = None
+    """Replaces the prompt's description of the run's task (default: the paper's task prompt)."""
     max_requests: Optional[int] = None
     """Spend cap: stop querying after this many requests."""
     max_cost: Optional[float] = None
@@ -187,12 +206,19 @@ class SACConfig:
     """Soft Actor-Critic."""
 
     hidden: tuple[int, ...] = (256, 256, 256)
+    """Hidden layer widths of the actor and of each critic (paper: 3 x 256)."""
     batch_size: int = 512
+    """Transitions per SAC update (paper: 512)."""
     updates_per_step: float = 1.0
+    """SAC updates per environment step (paper: 1.0)."""
     actor_lr: float = 3e-4
+    """Adam learning rate of the policy (paper: 3e-4)."""
     critic_lr: float = 3e-4
+    """Adam learning rate of the critics (paper: 3e-4)."""
     alpha_lr: float = 1e-4
+    """Adam learning rate of the entropy temperature alpha (paper: 1e-4)."""
     init_alpha: float = 0.1
+    """Initial entropy temperature alpha (paper: 0.1)."""
     target_entropy: Optional[float] = None
     """None: -|A|."""
     log_std_bounds: tuple[float, float] = (-5.0, 2.0)
@@ -203,15 +229,23 @@ class SACConfig:
     exp(-1.5) = 0.22).  ``clamp``: used as it is and clamped (Stable-Baselines3's, with bounds
     (-20, 2); at initialisation the std is about 1, so early actions are far wider)."""
     huber: bool = True
+    """Huber critic loss (paper); False: squared error."""
     target_q_clip: float = 200.0
+    """TD targets are clipped to [-target_q_clip, target_q_clip] (paper: 200)."""
     grad_clip: float = 10.0
+    """Gradient norm clip of the actor and the critics (paper: 10)."""
     max_critic_loss: float = 1000.0
     """Updates whose critic loss exceeds this are skipped."""
     target_update_every: int = 2
+    """Updates between soft updates of the target critics (paper: 2)."""
     tau: float = 0.005
+    """Soft target-update rate: Qtarg <- (1 - tau) Qtarg + tau Q."""
     gamma: float = 0.99
+    """Discount factor."""
     device: str = "auto"
+    """Where SAC and the replay buffer live: ``auto`` (CUDA when available), ``cpu`` or ``cuda``."""
     log_every: int = 100
+    """Not read: SAC's metrics are gathered once per iteration (kept so saved config.json files load)."""
     compile: bool = False
     """torch.compile the update (no faster on CPU, see benchmarks/sac.py; offered for CUDA)."""
     matmul_precision: str = "highest"
@@ -226,19 +260,29 @@ class LoopConfig:
     """Algorithms 1-4: warm-up, feedback iterations, relabel, SAC."""
 
     method: str = "pl"
+    """Feedback method: ``pl``, ``bt-kwise``, ``bt-pairwise``, ``rl-vlm-f`` or ``oracle`` (see rankrl.methods)."""
     k: int = 4
     """Frames per ranking query (PL, BT-Kwise). Pairwise methods use 2."""
     m: int = 4
     """Queries per feedback iteration."""
     total_steps: int = 100_000
+    """Environment steps of the whole run (paper: 100,000)."""
     steps_per_iteration: int = 500
+    """Environment steps per iteration, one trajectory (paper: 500, so 200 iterations)."""
     warmup_iterations: int = 18
+    """Iterations of Algorithm 1's state-entropy warm-up before feedback starts (paper: 18)."""
     buffer_capacity: int = 100_000
+    """Transitions (and frames) the replay buffer holds (paper: 100,000)."""
     jpeg_quality: int = 95
+    """JPEG quality of the frames stored in the buffer (paper: 95)."""
     sampling: str = "uniform"
+    """Which frames a query shows: ``uniform`` (paper), ``state-diverse``, ``disagreement`` or ``entropy`` (docs/choices.md)."""
     candidate_pool: int = 1024
+    """Frames the non-uniform samplings choose their queries from (paper: 1024)."""
     entropy_k: int = 5
+    """Neighbour k of the warm-up's k-nearest-neighbour state entropy (PEBBLE: 5)."""
     critic_reset: bool = True
+    """Re-create the critics when warm-up ends, keeping the actor (paper: enabled)."""
     reward_scale: str = "bound"
     """How rewards are scaled before SAC sees them.  ``bound``: each reward is divided by its bound
     (Meta-World's dense reward by 10, CartPole's by 1, the learned reward by
@@ -254,25 +298,39 @@ class LoopConfig:
     SAC code do (``train_freq = 1``), so the policy changes within an episode.  The Oracle only:
     a learned reward is relabelled once per iteration, so new transitions have none before then."""
     seed: int = 0
+    """Seed of the environments, the networks and every sampler (paper: 0-4)."""
 
 
 @dataclass
 class EvalConfig:
+    """Evaluation: deterministic episodes of the current policy."""
+
     every_iterations: int = 20
+    """Iterations between evaluations (paper: 20, i.e. 10,000 steps)."""
     episodes: int = 20
+    """Deterministic-policy episodes per evaluation (paper: 20)."""
 
 
 @dataclass
 class LogConfig:
+    """Where and how a run is recorded."""
+
     out: Optional[str] = None
     """Run directory; default runs/<task>-<method>-k<K>-m<M>-s<seed>."""
     checkpoint_every: int = 20
+    """Iterations between checkpoints (paper: 20); the last iteration is checkpointed too."""
     video_every: int = 20
+    """Iterations between evaluation videos (paper: 20); 0 records none."""
     video_stride: int = 5
+    """Every n-th frame of an evaluation episode goes into its video (paper: 5)."""
     tensorboard: bool = True
+    """Write TensorBoard event files under ``tb/`` in the run directory."""
     wandb: bool = False
+    """Also log to Weights & Biases (needs the ``wandb`` extra)."""
     wandb_project: str = "rankrl"
+    """Weights & Biases project the run is logged to."""
     progress_bar: bool = True
+    """Show the live progress bar (plain lines when not on a terminal)."""
 
 
 @dataclass
@@ -280,13 +338,21 @@ class TrainConfig:
     """Everything a training run needs; saved as ``config.json`` in the run directory."""
 
     preset: str = "paper"
+    """The preset the config started from (``paper`` or ``quickstart``), or ``custom``."""
     env: EnvConfig = field(default_factory=EnvConfig)
+    """Environment and rendering."""
     teacher: TeacherConfig = field(default_factory=TeacherConfig)
+    """Who ranks the frames."""
     reward: RewardConfig = field(default_factory=RewardConfig)
+    """Reward model and its training."""
     sac: SACConfig = field(default_factory=SACConfig)
+    """Soft Actor-Critic."""
     loop: LoopConfig = field(default_factory=LoopConfig)
+    """Algorithms 1-4: warm-up, feedback iterations, relabelling, SAC."""
     eval: EvalConfig = field(default_factory=EvalConfig)
+    """Evaluation of the deterministic policy."""
     log: LogConfig = field(default_factory=LogConfig)
+    """Run directory, checkpoints, videos and loggers."""
 
     @property
     def iterations(self) -> int:

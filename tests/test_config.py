@@ -7,7 +7,6 @@ import json
 import pytest
 
 from rankrl.config import (
-    ConfigError,
     TrainConfig,
     apply_overrides,
     get_preset,
@@ -15,6 +14,7 @@ from rankrl.config import (
     quickstart_preset,
     validate,
 )
+from rankrl.errors import ConfigError
 
 # The paper's appendix table "Primary Training and Evaluation Hyperparameters",
 # row by row, mapped onto the configuration field that carries it.

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
-from rankrl.errors import ConfigError, parse_error_line  # noqa: F401 (re-exported for older imports)
+from rankrl.errors import ConfigError
 from rankrl.methods import METHODS
 from rankrl.task_names import resolve_task
 

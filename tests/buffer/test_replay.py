@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from rankrl.buffer.replay import Batch, ReplayBuffer
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 
 OBS, ACT = 3, 2
 

@@ -32,7 +32,7 @@ def test_noisy_episodes_give_up_at_partial_progress_and_keep_states():
 def test_unknown_policy_is_a_config_error():
     import pytest
 
-    from rankrl.config import ConfigError
+    from rankrl.errors import ConfigError
     from rankrl.envs.episodes import EpisodePlan
 
     with pytest.raises(ConfigError, match="expected one of"):

@@ -7,10 +7,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from rankrl.config import ConfigError, EnvConfig
+from rankrl.config import EnvConfig
+from rankrl.errors import ConfigError
 from rankrl.envs import make_env
 from rankrl.envs.render import robot_geom_ids
-from rankrl.envs.tasks import PAPER_TASKS, TASKS
+from rankrl.task_names import PAPER_TASKS, TASKS
 
 SMALL = 32
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from rankrl.config import ConfigError, EnvConfig
+from rankrl.config import EnvConfig
+from rankrl.errors import ConfigError
 from rankrl.envs import make_env
 from rankrl.cli.preview import register_cli
 from rankrl.envs.preview import preview, reset_shots, scripted_shots, task_gallery

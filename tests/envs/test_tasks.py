@@ -5,17 +5,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.envs import list_tasks, resolve_task
-from rankrl.envs.tasks import (
-    CAMERA_PRESETS,
-    PAPER_TASKS,
-    TASKS,
-    DistanceProgress,
-    generic_camera,
-    make_progress,
-    short_name,
-)
+from rankrl.envs.tasks import CAMERA_PRESETS, DistanceProgress, generic_camera, make_progress
+from rankrl.task_names import PAPER_TASKS, TASKS, short_name
 
 
 def test_task_list_matches_metaworld():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.feedback import build_queries, calls_per_query, group_size, store_labels, uses_teacher
 from rankrl.teachers.base import TeacherResult
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.feedback.sampling import (
     ensemble_disagreement,
     pl_entropy,

@@ -12,7 +12,7 @@ from PIL import Image
 from report_runs import write_run
 
 from rankrl.cli import main
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.report import build_report, load_csv, load_run_dirs
 
 TASKS = ("drawer-open", "door-close")

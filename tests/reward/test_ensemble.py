@@ -8,7 +8,8 @@ import pytest
 import torch
 from PIL import Image
 
-from rankrl.config import ConfigError, RewardConfig
+from rankrl.config import RewardConfig
+from rankrl.errors import ConfigError
 from rankrl.reward import (
     PreferenceDataset,
     RewardModel,

@@ -5,7 +5,7 @@ import pytest
 import torch
 from torch import nn
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.reward.nets import (
     RewardCNN,
     RewardMLP,

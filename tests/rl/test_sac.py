@@ -11,7 +11,8 @@ import torch
 import torch.nn.functional as F
 
 from rankrl.buffer.replay import Batch
-from rankrl.config import ConfigError, SACConfig
+from rankrl.config import SACConfig
+from rankrl.errors import ConfigError
 from rankrl.rl.sac import SAC, soft_bellman_target, tanh_gaussian, td_loss
 from rankrl.rl.sac_machinery import load_optimizer_in_place, make_adam, optimizer_tensors
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from rankrl.cli import main
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.study.grid import StudyGrid, default_grid, parse_teacher, quick_grid
 
 

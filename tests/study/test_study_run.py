@@ -90,7 +90,7 @@ def test_an_interrupted_study_continues_to_the_same_rows(grid, finished, cache_d
 def test_a_study_directory_keeps_its_settings(grid, finished, cache_dir):
     import dataclasses
 
-    from rankrl.config import ConfigError
+    from rankrl.errors import ConfigError
 
     out, settings = finished
     changed = dataclasses.replace(settings, fit=dataclasses.replace(settings.fit, epochs=5))
@@ -99,7 +99,7 @@ def test_a_study_directory_keeps_its_settings(grid, finished, cache_dir):
 
 
 def test_two_studies_never_write_one_directory(grid, finished, cache_dir):
-    from rankrl.config import ConfigError
+    from rankrl.errors import ConfigError
     from rankrl.study.execute import _exclusive
 
     out, settings = finished

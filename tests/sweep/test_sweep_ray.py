@@ -10,7 +10,7 @@ import ray
 from rich.console import Console
 from sweep_fakes import attempts, summary, tiny_sweep
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.sweep import Resources, run_sweep
 from rankrl.sweep.ray_backend import init_ray
 

@@ -8,7 +8,8 @@ import pytest
 from sweep_fakes import tiny_sweep
 
 from rankrl.checkpoint import save_checkpoint
-from rankrl.config import ConfigError, TrainConfig, apply_overrides
+from rankrl.config import TrainConfig, apply_overrides
+from rankrl.errors import ConfigError
 from rankrl.sweep import prepare_run_dir, run_state
 from rankrl.sweep.execute import RunFailed, execute_run, train_command
 

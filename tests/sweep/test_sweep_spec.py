@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.sweep import config_key, load_sweep, parse_config_key, parse_sweep
 
 SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"

@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from rankrl.config import ConfigError, TeacherConfig
+from rankrl.config import TeacherConfig
+from rankrl.errors import ConfigError
 from rankrl.teachers import Query, SimulatedTeacher, TeacherResult, VLMTeacher, make_teacher
 
 JPEG = b"\xff\xd8x"

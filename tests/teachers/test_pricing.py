@@ -5,7 +5,7 @@ import logging
 
 import pytest
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.teachers.pricing import (
     cost,
     estimate_request_tokens,

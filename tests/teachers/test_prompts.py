@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from rankrl.config import ConfigError
+from rankrl.errors import ConfigError
 from rankrl.teachers.prompts import PromptSet, derive_description, goal_clause, load_prompts
 
 # The appendix of the paper, word for word (sections "Task Prompts", "Goal Prompt", "RL-VLM-F Prompt").

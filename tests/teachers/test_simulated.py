@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy.stats import chisquare
 
-from rankrl.config import ConfigError, TeacherConfig
+from rankrl.config import TeacherConfig
+from rankrl.errors import ConfigError
 from rankrl.teachers import Query, SimulatedTeacher, make_teacher
 from rankrl.teachers.audit import true_ranking
 

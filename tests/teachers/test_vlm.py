@@ -5,7 +5,8 @@ import base64
 import pytest
 
 from fake_server import grey_query
-from rankrl.config import ConfigError, TeacherConfig
+from rankrl.config import TeacherConfig
+from rankrl.errors import ConfigError
 from rankrl.teachers import VLMTeacher, make_teacher
 from rankrl.teachers.audit import true_ranking
 from rankrl.teachers.pricing import cost

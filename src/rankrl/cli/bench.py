@@ -19,18 +19,21 @@ from typing import Any, Optional
 from rankrl.provenance import machine_info
 
 BENCHMARKS = ("sac", "render", "relabel", "teacher", "iteration", "frame_store", "reward")
-"""In the order of the issue's table; each is benchmarks/<name>.py."""
+"""The order of benchmarks/results.md; each is benchmarks/<name>.py."""
 
 
 def find_benchmarks_dir(start: Optional[Path] = None) -> Path:
-    """benchmarks/ of the checkout: beside the working directory or above this package."""
-    candidates = [Path.cwd() / "benchmarks", Path(__file__).resolve().parents[3] / "benchmarks"]
-    if start is not None:
-        candidates.insert(0, Path(start))
-    for c in candidates:
-        if (c / "sac.py").exists():
-            return c
-    raise FileNotFoundError("benchmarks/ not found: run `rankrl bench` from the rankrl checkout")
+    """The checkout's benchmarks/: ``start`` if given, else ``benchmarks/`` in the working directory.
+
+    The scripts are not part of the installed package, so they are looked for only where
+    the user points, never relative to where the package happens to be installed.
+    """
+    bench_dir = Path(start) if start is not None else Path.cwd() / "benchmarks"
+    if not (bench_dir / "sac.py").exists():
+        raise FileNotFoundError(
+            f"{bench_dir}: no benchmark scripts there; run `rankrl bench` from the rankrl checkout or pass --dir"
+        )
+    return bench_dir
 
 
 def _load(path: Path) -> Any:
@@ -71,8 +74,24 @@ def to_markdown(info: dict[str, Any], results: dict[str, dict[str, Any]], quick:
     return "\n".join(lines) + "\n"
 
 
-def run_all(quick: bool, only: Optional[list[str]] = None, out: Optional[Path] = None) -> dict[str, dict[str, Any]]:
-    bench_dir = find_benchmarks_dir()
+def run_all(
+    quick: bool,
+    only: Optional[list[str]] = None,
+    out: Optional[Path] = None,
+    bench_dir: Optional[Path] = None,
+) -> dict[str, dict[str, Any]]:
+    """Run the benchmarks and write their Markdown.
+
+    Args:
+        quick: small sizes (each script's ``main(quick=True)``).
+        only: a subset of :data:`BENCHMARKS` (default: all, in order).
+        out: where to write the Markdown (default: ``results.md`` in the benchmarks directory).
+        bench_dir: the checkout's benchmarks/ (default: ``benchmarks/`` in the working directory).
+
+    Returns:
+        Each benchmark's numbers, or ``{"error": ...}`` for one that raised.
+    """
+    bench_dir = find_benchmarks_dir(bench_dir)
     names = only or list(BENCHMARKS)
     unknown = [n for n in names if n not in BENCHMARKS]
     if unknown:
@@ -99,4 +118,10 @@ def register_cli(subparsers: Any) -> None:
     p.add_argument("--quick", action="store_true", help="small sizes; finishes in under 5 minutes on 2 CPU cores")
     p.add_argument("--only", nargs="+", metavar="NAME", help=f"a subset of {list(BENCHMARKS)}")
     p.add_argument("--out", type=Path, help="where to write the Markdown (default benchmarks/results.md)")
-    p.set_defaults(func=lambda args: 1 if any("error" in r for r in run_all(args.quick, args.only, args.out).values()) else 0)
+    p.add_argument("--dir", type=Path, help="the checkout's benchmarks/ (default: ./benchmarks)")
+    p.set_defaults(func=_cmd_bench)
+
+
+def _cmd_bench(args: Any) -> int:
+    results = run_all(args.quick, args.only, args.out, args.dir)
+    return 1 if any("error" in r for r in results.values()) else 0

@@ -31,8 +31,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-# The names moved to rankrl.task_names; the re-exports keep `from rankrl.envs.tasks import ...` working.
-from rankrl.task_names import CARTPOLE, PAPER_TASKS, TASKS, list_tasks, resolve_task, short_name  # noqa: F401
+from rankrl.task_names import CARTPOLE, short_name
 
 # --------------------------------------------------------------------------- cameras
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -59,6 +59,9 @@ from rankrl.rl.sac_machinery import (
     optimizer_tensors,
     to_cpu,
 )
+
+if TYPE_CHECKING:
+    from rankrl.buffer.replay import Batch
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 METRIC_NAMES = (
@@ -411,7 +414,7 @@ class SAC:
         for target, source in zip(self.target_critic.parameters(), self.critic.parameters()):
             target.lerp_(source, weight)
 
-    def update(self, batch: Any) -> None:
+    def update(self, batch: Batch) -> None:
         """One gradient update: critics, actor, temperature, and the targets every ``target_update_every``.
 
         Nothing is read back to the host; call :meth:`metrics` to see the losses.  When the
@@ -429,7 +432,7 @@ class SAC:
         with matmul_precision(self.config.matmul_precision):
             self._update(batch)
 
-    def _update(self, batch: Any) -> None:
+    def _update(self, batch: Batch) -> None:
         b = batch.obs.shape[0]
         if batch.obs.shape != (b, self.obs_dim) or batch.action.shape != (b, self.act_dim):
             raise ValueError(

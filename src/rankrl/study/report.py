@@ -1,4 +1,4 @@
-"""report.md of a study: the answers to the issue's three questions, computed from results.csv, then the tables.
+"""report.md of a study: its three questions (docs/study.md) answered from results.csv, then the tables.
 
 Every number and every verdict in the text comes from the rows; nothing is
 written in advance.  A verdict is "better" only when the 95 % interval over

@@ -152,7 +152,7 @@ def test_the_server_binds_to_loopback_by_default(human_teacher):
 
 
 def test_a_busy_port_is_a_config_error(human_teacher):
-    from rankrl.config import ConfigError
+    from rankrl.errors import ConfigError
 
     teacher = human_teacher()
     with pytest.raises(ConfigError, match=r"teacher\.port.*a free port"):

@@ -161,7 +161,13 @@ _BLOCKS = "▁▂▃▄▅▆▇█"
 
 
 def sparkline(values: list[float], lo: float = 0.0, hi: float = 1.0) -> str:
-    """Unicode bars for values in [lo, hi]."""
+    """Unicode bars for values in [lo, hi].
+
+    Args:
+        values: the values to draw.
+        lo: the value of the lowest bar.
+        hi: the value of the highest bar.
+    """
     span = (hi - lo) or 1.0
     top = len(_BLOCKS) - 1
     return "".join(_BLOCKS[min(top, max(0, round((v - lo) / span * top)))] for v in values)
@@ -188,7 +194,13 @@ def training_success_text(summary: dict[str, Any]) -> str:
 
 
 def print_run_summary(run_dir: Any, summary: dict[str, Any], console: Optional[Console] = None) -> None:
-    """The end-of-run report: the success curve, the learned reward's Kendall tau, teacher use and timings."""
+    """The end-of-run report: the success curve, the learned reward's Kendall tau, teacher use and timings.
+
+    Args:
+        run_dir: the run directory (its eval.csv is read).
+        summary: the run's summary.
+        console: where to print (default: a new console).
+    """
     from rich.table import Table
 
     from rankrl.runlog import read_eval

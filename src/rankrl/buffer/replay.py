@@ -117,6 +117,16 @@ class ReplayBuffer:
         """Store one transition (and its frame, if the buffer has a frame store); return its uid.
 
         ``learned_reward`` is 0 until the next :meth:`relabel` unless given.
+
+        Args:
+            obs: the state before the step [D].
+            action: the action taken, in the environment's scale [A].
+            next_obs: the state after the step [D] (what the frame and ``progress`` describe).
+            terminated: the episode ended in a terminal state (a time-limit truncation is not one).
+            progress: task progress after the step, in [0, 1] (ground truth for the teacher and the audit).
+            gt_reward: the environment's reward for the step.
+            frame: the frame rendered after the step (uint8 [H, W, 3]); needs a frame store.
+            learned_reward: the learned reward, if already known.
         """
         obs = np.asarray(obs, dtype=np.float32)
         next_obs = np.asarray(next_obs, dtype=np.float32)
@@ -226,6 +236,11 @@ class ReplayBuffer:
 
         ``generator`` may live on the buffer's device (no copy) or on the CPU
         (the indices are then moved: one small copy).
+
+        Args:
+            batch_size: transitions per batch.
+            generator: a ``torch.Generator`` on the buffer's device or the CPU.
+            reward: which reward column the batch carries: ``"learned"`` or ``"gt"``.
         """
         if reward not in REWARD_COLUMNS:
             raise ConfigError("reward", reward, f"one of {list(REWARD_COLUMNS)}")

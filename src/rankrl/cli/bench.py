@@ -56,6 +56,14 @@ def _format_value(value: Any) -> str:
 
 
 def to_markdown(info: dict[str, Any], results: dict[str, dict[str, Any]], quick: bool, seconds: float) -> str:
+    """benchmarks/results.md: the machine, then one table per benchmark.
+
+    Args:
+        info: the machine (:func:`rankrl.provenance.machine_info`).
+        results: each benchmark's numbers.
+        quick: the benchmarks ran at their small sizes.
+        seconds: how long they took together.
+    """
     lines = [
         "# Benchmark results",
         "",

@@ -157,7 +157,16 @@ def collect_frames(
     stride: int,
     max_steps: int,
 ) -> FramePool:
-    """Frames every ``stride`` steps of ``episodes`` episodes: the first half scripted, the rest random."""
+    """Frames every ``stride`` steps of ``episodes`` episodes: the first half scripted, the rest random.
+
+    Args:
+        task: the task.
+        seed: seeds the environment and the random actions.
+        env_config: frame size, camera and the other rendering settings.
+        episodes: episodes to run (the first half scripted, the rest random).
+        stride: keep every n-th frame.
+        max_steps: steps per episode at most.
+    """
     n_scripted = (episodes + 1) // 2
     plans = [EpisodePlan("scripted" if ep < n_scripted else "random") for ep in range(episodes)]
     return run_episodes(task, seed, env_config, plans, stride, max_steps)

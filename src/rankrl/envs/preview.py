@@ -70,7 +70,13 @@ def _run(env: Any, seed: int, capture: Sequence[int] = ()) -> tuple[list[float],
 
 
 def scripted_shots(env: Any, seed: int, labels: Sequence[str] = ("start", "middle", "success", "end")) -> list[Shot]:
-    """Frames of a scripted episode of ``env`` at the steps named by ``labels`` (see the module docstring)."""
+    """Frames of a scripted episode of ``env`` at the steps named by ``labels`` (see the module docstring).
+
+    Args:
+        env: the environment (rendered at each shot).
+        seed: the scripted episode's reset seed.
+        labels: which shots, of ``start``, ``middle``, ``success``, ``end``.
+    """
     progress, first_success, _ = _run(env, seed)
     end = len(progress) - 1
     if first_success is not None:
@@ -126,7 +132,14 @@ def _grid(panels: Sequence[Image.Image], title: str, font_size: int, columns: Op
 
 
 def preview(task: str, out_png: str | Path, seed: int = 0, config: Optional[EnvConfig] = None) -> Path:
-    """Run a scripted episode of ``task`` and write its start/middle/success/end strip to ``out_png``."""
+    """Run a scripted episode of ``task`` and write its start/middle/success/end strip to ``out_png``.
+
+    Args:
+        task: the task.
+        out_png: the strip to write.
+        seed: the episode's seed.
+        config: rendering settings (default ``EnvConfig()``).
+    """
     from rankrl.envs import make_env
 
     cfg = copy.deepcopy(config) if config is not None else EnvConfig()
@@ -157,7 +170,14 @@ def task_gallery(
     seed: int = 0,
     config: Optional[EnvConfig] = None,
 ) -> Path:
-    """The README picture: each task's start (top row) and first success (bottom row), as the teacher sees them."""
+    """The README picture: each task's start (top row) and first success (bottom row), as the teacher sees them.
+
+    Args:
+        out_png: the picture to write.
+        tasks: the tasks, one column each.
+        seed: the episodes' seed.
+        config: rendering settings (default ``EnvConfig()``).
+    """
     from rankrl.envs import make_env
 
     base = copy.deepcopy(config) if config is not None else EnvConfig()

@@ -104,6 +104,11 @@ def set_robot_visibility(model: mujoco.MjModel, mode: str, original_rgba: Option
     A geom with a material and MuJoCo's default ``rgba`` is drawn in the
     material's colour; its colour is copied from the material so a ghost keeps
     its look rather than turning grey.
+
+    Args:
+        model: the MuJoCo model (changed in place).
+        mode: ``env.robot``: ``transparent``, ``fingertips``, ``ghost`` or ``visible``.
+        original_rgba: the colours a previous call returned, to start from.
     """
     if mode not in ROBOT_ALPHA:
         raise ConfigError("env.robot", mode, f"one of {list(ROBOT_ALPHA)}")
@@ -134,7 +139,13 @@ def camera_id(model: mujoco.MjModel, name: str) -> int:
 
 
 def camera_up_points_down(model: mujoco.MjModel, data: mujoco.MjData, cid: int) -> bool:
-    """Whether an XML camera's image up-vector (its local +y axis) points below the horizon."""
+    """Whether an XML camera's image up-vector (its local +y axis) points below the horizon.
+
+    Args:
+        model: the MuJoCo model.
+        data: its state (camera poses).
+        cid: the camera's id.
+    """
     return bool(np.asarray(data.cam_xmat[cid]).reshape(3, 3)[2, 1] < 0.0)
 
 

@@ -54,6 +54,12 @@ def trunk_then_head(
 
     The head (one output per input) always runs in float32, so the reward
     itself is not rounded to bfloat16's 8 mantissa bits.
+
+    Args:
+        trunk: the convolutions (or hidden layers).
+        head: the output layer.
+        x: the network's input.
+        trunk_dtype: the trunk's autocast dtype, or None for float32 throughout.
     """
     if trunk_dtype is None:
         return head(trunk(x))
@@ -120,6 +126,11 @@ def images_to_tensor(images: np.ndarray | torch.Tensor, image_size: int, device:
 
     The uint8 data is moved to the device first (4x less traffic than float),
     then permuted and scaled there.
+
+    Args:
+        images: uint8 [N, S, S, 3] frames (numpy or torch).
+        image_size: the expected side S.
+        device: where the tensor goes.
     """
     shape = tuple(images.shape)
     dtype_ok = images.dtype == np.uint8 if isinstance(images, np.ndarray) else images.dtype == torch.uint8
@@ -133,7 +144,13 @@ def images_to_tensor(images: np.ndarray | torch.Tensor, image_size: int, device:
 
 
 def states_to_tensor(states: np.ndarray | torch.Tensor, obs_dim: int, device: torch.device) -> torch.Tensor:
-    """Check state vectors [N, D] and return float32 [N, D] on ``device``."""
+    """Check state vectors [N, D] and return float32 [N, D] on ``device``.
+
+    Args:
+        states: [N, D] state vectors (numpy or torch).
+        obs_dim: the expected D.
+        device: where the tensor goes.
+    """
     shape = tuple(states.shape)
     if len(shape) != 2 or shape[1] != obs_dim:
         raise ValueError(f"reward states must be [N, {obs_dim}], got shape {shape}")

@@ -83,6 +83,12 @@ def knn_distance(batch_obs: Tensor, buffer_obs: Tensor, k: int, chunk: int = 819
     chunks, keeping the k+1 smallest distances seen so far, so memory stays
     ``B x chunk`` instead of ``B x N``.  With fewer than k+1 buffer states the
     largest available neighbour rank is used.
+
+    Args:
+        batch_obs: [B, D] states (rows of the buffer).
+        buffer_obs: [N, D] the reference states.
+        k: which neighbour (PEBBLE: 5).
+        chunk: buffer rows compared at a time.
     """
     return _knn(batch_obs, buffer_obs, k, chunk, with_rows=False)[0]
 
@@ -93,6 +99,12 @@ def knn_neighbour(batch_obs: Tensor, buffer_obs: Tensor, k: int, chunk: int = 81
 
     The row lets an analysis ask *which* dimensions make a state novel
     (``scripts/warmup_exploration.py``).
+
+    Args:
+        batch_obs: [B, D] states (rows of the buffer).
+        buffer_obs: [N, D] the reference states.
+        k: which neighbour.
+        chunk: buffer rows compared at a time.
     """
     distance, rows = _knn(batch_obs, buffer_obs, k, chunk, with_rows=True)
     assert rows is not None
@@ -170,6 +182,12 @@ def intrinsic_batch(
     (``next_obs``), measured against every ``next_obs`` in the buffer, so the
     sampled state is itself in the reference set and k+1 skips it exactly.
     The buffer's ground-truth and learned reward columns are not read.
+
+    Args:
+        buffer: the replay buffer.
+        batch_size: transitions per batch.
+        generator: the run's sampling generator.
+        entropy: the running state-entropy reward.
     """
     batch = buffer.sample(batch_size, generator, reward="learned")
     return batch.with_reward(entropy(batch.next_obs, buffer.state_tensor()))

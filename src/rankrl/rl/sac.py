@@ -85,6 +85,11 @@ def tanh_gaussian(mean: Tensor, log_std: Tensor, noise: Tensor) -> tuple[Tensor,
 
     The tanh correction ``log(1 - tanh(u)^2)`` is written as
     ``2 * (log 2 - u - softplus(-2u))``, which is exact and stable for large |u|.
+
+    Args:
+        mean: [B, A] the Gaussian's mean before tanh.
+        log_std: [B, A] its log standard deviation.
+        noise: [B, A] standard normal draws.
     """
     u = mean + log_std.exp() * noise
     gauss = (-0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
@@ -104,13 +109,28 @@ def soft_bellman_target(
     """``clip(r + gamma * not_done * (next_q - alpha * next_logp), -clip, clip)``.
 
     ``not_done`` is ``1 - terminated``: a time-limit truncation still bootstraps.
+
+    Args:
+        reward: [B] rewards.
+        not_done: [B] 1 unless the transition ended in a terminal state.
+        next_q: [B] the smaller target critic's value of the next state and sampled action.
+        next_logp: [B] the log-probability of that action.
+        alpha: the entropy temperature.
+        gamma: the discount.
+        clip: the bound on the target (``sac.target_q_clip``).
     """
     target = reward + gamma * not_done * (next_q - alpha * next_logp)
     return target.clamp(-clip, clip)
 
 
 def td_loss(q: Tensor, target: Tensor, huber: bool) -> Tensor:
-    """Sum over critics of the mean Huber (delta 1) or squared (halved) TD error; ``q`` is ``[n_critics, B]``."""
+    """Sum over critics of the mean Huber (delta 1) or squared (halved) TD error; ``q`` is ``[n_critics, B]``.
+
+    Args:
+        q: [n_critics, B] the critics' values.
+        target: [B] the TD target.
+        huber: Huber (delta 1) rather than halved squared error.
+    """
     target = target.expand_as(q)
     if huber:
         per_item = F.huber_loss(q, target, reduction="none", delta=1.0)

@@ -78,6 +78,11 @@ def make_adam(params: Sequence[Tensor], lr: float, skip: Tensor) -> torch.optim.
     the flag is read on the device, not on the host.  Optimiser state is
     created up front (by one skipped step) so that every tensor an update
     writes exists before a CUDA graph is captured.
+
+    Args:
+        params: the parameters to optimise.
+        lr: the learning rate.
+        skip: the 0-dim float flag: 1 skips the step.
     """
     params = list(params)
     opt = torch.optim.Adam(params, lr=lr, fused=True, capturable=params[0].device.type == "cuda")

@@ -49,7 +49,13 @@ def grid_rows(results: pd.DataFrame, grid: StudyGrid) -> pd.DataFrame:
 
 
 def summarise(frame: pd.DataFrame, by: Sequence[str], value: str) -> pd.DataFrame:
-    """Average ``value`` within each (``by``, seed), then one interval per ``by`` group: columns by + mean, low, high, seeds."""
+    """Average ``value`` within each (``by``, seed), then one interval per ``by`` group: columns by + mean, low, high, seeds.
+
+    Args:
+        frame: result rows with a ``seed`` column.
+        by: the columns that define a group.
+        value: the column to average.
+    """
     per_seed = frame.groupby([*by, "seed"], dropna=False)[value].mean().reset_index()
     rows = []
     for key, group in per_seed.groupby(list(by), dropna=False, sort=False):
@@ -61,7 +67,13 @@ def summarise(frame: pd.DataFrame, by: Sequence[str], value: str) -> pd.DataFram
 
 
 def quality_by_budget(results: pd.DataFrame, metric: str, by: Sequence[str] = ("input",)) -> pd.DataFrame:
-    """``metric`` per configuration and frames budget (ladder cells only), pooled over what ``by`` leaves out."""
+    """``metric`` per configuration and frames budget (ladder cells only), pooled over what ``by`` leaves out.
+
+    Args:
+        results: the study's rows.
+        metric: the column to summarise.
+        by: further grouping columns.
+    """
     ladder = results[results["budget_frames"].notna()]
     out = summarise(ladder, [*by, "method", "k", "budget_frames"], metric)
     out["budget_frames"] = out["budget_frames"].astype(int)
@@ -69,7 +81,13 @@ def quality_by_budget(results: pd.DataFrame, metric: str, by: Sequence[str] = ("
 
 
 def curves(results: pd.DataFrame, metric: str, by: Sequence[str] = ("input",)) -> pd.DataFrame:
-    """``metric`` per configuration and query count (every cell), with that cell's frames and cost."""
+    """``metric`` per configuration and query count (every cell), with that cell's frames and cost.
+
+    Args:
+        results: the study's rows.
+        metric: the column to summarise.
+        by: further grouping columns.
+    """
     out = summarise(results, [*by, "method", "k", "queries"], metric)
     axes = results.groupby([*by, "method", "k", "queries"])[["frames_shown", "cost_usd"]].mean().reset_index()
     return out.merge(axes, on=[*by, "method", "k", "queries"])
@@ -84,6 +102,12 @@ def pl_minus_pairwise(results: pd.DataFrame, metric: str, at: str, by: Sequence[
     Each PL cell is paired with the BT-Pairwise cell of the same task, input,
     teacher and seed that has as many queries (``at="queries"``) or the same
     frames budget (``at="frames"``); differences are pooled as in :func:`summarise`.
+
+    Args:
+        results: the study's rows.
+        metric: the column compared.
+        at: pair cells with equal ``"queries"`` or equal ``"frames"``.
+        by: further grouping columns.
     """
     match = {"queries": "queries", "frames": "budget_frames"}[at]
     pl = results[results["method"] == "pl"]
@@ -113,6 +137,11 @@ def pl_minus_kwise(
     results: pd.DataFrame, metric: str, by: Sequence[str] = ("input", "teacher")
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """PL(K) − BT-Kwise(K) at the same K and budget (so on the same rankings).
+
+    Args:
+        results: the study's rows.
+        metric: the column compared.
+        by: further grouping columns.
 
     Returns:
         ``(summary, paired)``: the gap per ``by`` and K with its interval, and

@@ -58,6 +58,11 @@ def grid_dict(grid: StudyGrid) -> dict[str, Any]:
 def prepare_study_dir(out: Path, grid: StudyGrid, settings: StudySettings) -> dict[str, Any]:
     """Create ``out`` and its study.json, or check that the stored settings match; returns study.json's content.
 
+    Args:
+        out: the study directory.
+        grid: the study's grid.
+        settings: the study's settings.
+
     Raises:
         ConfigError: ``out`` holds a study made with other settings.
     """

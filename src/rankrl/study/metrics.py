@@ -36,6 +36,12 @@ class HeldoutSets:
 def heldout_sets(progress: np.ndarray, eval_k: int, n_sets: int, rng: np.random.Generator) -> HeldoutSets:
     """``n_sets`` random sets of ``eval_k`` distinct held-out frames that do not all share one progress.
 
+    Args:
+        progress: progress of the held-out frames.
+        eval_k: frames per set.
+        n_sets: sets to draw.
+        rng: the draw's generator.
+
     Raises:
         ValueError: fewer than ``eval_k`` held-out frames.
     """

@@ -117,7 +117,15 @@ def progress_bin(progress: np.ndarray, bins: int) -> np.ndarray:
 
 def balanced_sample(candidates: np.ndarray, progress: np.ndarray, bins: int, per_bin: int,
                     rng: np.random.Generator) -> np.ndarray:
-    """Sorted indices: at most ``per_bin`` of ``candidates`` drawn at random from each progress bin."""
+    """Sorted indices: at most ``per_bin`` of ``candidates`` drawn at random from each progress bin.
+
+    Args:
+        candidates: frame indices to choose from.
+        progress: progress of every frame (indexed by candidate).
+        bins: progress bins.
+        per_bin: frames at most per bin.
+        rng: the draw's generator.
+    """
     which = progress_bin(progress[candidates], bins)
     chosen = [rng.choice(candidates[which == b], size=min(per_bin, int(np.sum(which == b))), replace=False)
               for b in range(bins)]
@@ -125,7 +133,13 @@ def balanced_sample(candidates: np.ndarray, progress: np.ndarray, bins: int, per
 
 
 def bin_counts(pool: StudyPool, bins: int, heldout: bool) -> np.ndarray:
-    """Frames per progress bin in the train (or held-out) split."""
+    """Frames per progress bin in the train (or held-out) split.
+
+    Args:
+        pool: the frame pool.
+        bins: progress bins.
+        heldout: count the held-out split instead of the train split.
+    """
     ids = pool.heldout_ids if heldout else pool.train_ids
     return np.bincount(progress_bin(pool.progress[ids], bins), minlength=bins)
 
@@ -161,7 +175,13 @@ def render_pool(task: str, config: PoolConfig) -> StudyPool:
 
 
 def pool_path(cache_dir: Path, task: str, config: PoolConfig) -> Path:
-    """Where the pool of ``task`` with ``config`` is cached."""
+    """Where the pool of ``task`` with ``config`` is cached.
+
+    Args:
+        cache_dir: the study's pool cache.
+        task: the task.
+        config: how the pool is rendered (part of the file name).
+    """
     return Path(cache_dir) / f"pool-{short_name(task)}-{config.key(task)}.npz"
 
 
@@ -202,6 +222,11 @@ def load_pool(path: Path) -> StudyPool:
 
 def get_pool(task: str, config: PoolConfig, cache_dir: Path) -> tuple[StudyPool, bool]:
     """The pool of ``task``: loaded from ``cache_dir`` when cached, else rendered and cached.
+
+    Args:
+        task: the task.
+        config: how the pool is rendered.
+        cache_dir: the study's pool cache.
 
     Returns:
         ``(pool, rendered)``: ``rendered`` is False when it came from the cache.

@@ -355,5 +355,15 @@ class StudyReport:
 
 def write_report(results: pd.DataFrame, grid: StudyGrid, settings: StudySettings, meta: dict[str, Any],
                  out: Path, command: str, metric: str = "kendall_tau") -> tuple[Path, dict[str, Path]]:
-    """Build the report of ``grid``'s rows of ``results`` into ``out`` (see :class:`StudyReport`)."""
+    """Build the report of ``grid``'s rows of ``results`` into ``out`` (see :class:`StudyReport`).
+
+    Args:
+        results: the study's rows (results.csv).
+        grid: the grid whose rows are reported.
+        settings: the study's settings.
+        meta: study.json's content.
+        out: the report directory.
+        command: the command that made the study, quoted in the report.
+        metric: the quality measure the text is about.
+    """
     return StudyReport(results, grid, settings, meta, command, metric=metric).build(out)

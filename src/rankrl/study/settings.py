@@ -39,6 +39,11 @@ def default_prices(model: str = PRICE_MODEL, image_size: int = PRICE_IMAGE_SIZE,
     A ranking query's estimated tokens grow linearly with its frames; the
     slope is the price of one image (its tokens and its share of the answer),
     the intercept the price of the prompt text and the answer's fixed part.
+
+    Args:
+        model: the model whose list price is used.
+        image_size: the frames' side in pixels.
+        detail: the image detail sent.
     """
     entry = lookup(model, load_prices())
     if entry is None:

@@ -50,6 +50,12 @@ class SweepProgress:
         """Say that a run started (only without a terminal, where the bar shows nothing).
 
         ``log``: where the run's own progress lines go (the local backend's ``sweep.log``).
+
+        Args:
+            run_id: the run.
+            log: where the run's own progress lines go (the local backend's ``sweep.log``).
+            attempt: which attempt this is (1 for the first).
+            verb: what happened (``started``, ``submitted``).
         """
         if draws_live(self.console):
             return

@@ -43,7 +43,13 @@ class RunOutcome:
 
 
 def default_runner(cfg: TrainConfig, run_dir: Path, resume: bool) -> dict:
-    """:func:`rankrl.loop.train`, imported only when a run actually starts."""
+    """:func:`rankrl.loop.train`, imported only when a run actually starts.
+
+    Args:
+        cfg: the run's configuration.
+        run_dir: the run directory.
+        resume: continue from its newest checkpoint.
+    """
     from rankrl.loop import train
 
     return train(cfg, run_dir, resume=resume)

@@ -60,7 +60,17 @@ def run_local(
     progress: Optional[SweepProgress] = None,
     poll_s: float = 0.2,
 ) -> list[RunOutcome]:
-    """Run ``(run_id, run_dir)`` pairs as subprocesses, ``workers`` at a time; one outcome per run."""
+    """Run ``(run_id, run_dir)`` pairs as subprocesses, ``workers`` at a time; one outcome per run.
+
+    Args:
+        runs: ``(run_id, run_dir)`` pairs, each directory holding its ``config.json``.
+        workers: runs at a time.
+        max_retries: further attempts of a failed run (each resumes from its checkpoint).
+        command: ``(run_dir, resume, threads) -> argv`` of one attempt (tests pass a fake).
+        threads: torch threads per run (default: the CPUs shared out among the workers).
+        progress: the sweep's progress display.
+        poll_s: seconds between checks of the running processes.
+    """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     env = child_env(threads)

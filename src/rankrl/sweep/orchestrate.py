@@ -73,6 +73,19 @@ def run_sweep(
 
     ``runner`` (Ray; default :func:`rankrl.loop.train`) and ``command`` (local; default
     :func:`rankrl.sweep.execute.train_command`) replace how one run is performed, for tests.
+
+    Args:
+        spec: the parsed sweep.
+        out: the sweep directory (one run directory per run id under it).
+        backend: ``local`` (subprocesses) or ``ray``.
+        workers: runs at a time (local), or at most in flight (Ray).
+        address: a Ray cluster to join (default: start a local instance).
+        resources: CPUs and GPUs per run (default: the sweep file's).
+        max_retries: further attempts of a failed run (default: the sweep file's).
+        runner: how Ray performs one run (tests pass a fake).
+        command: how the local backend starts one run (tests pass a fake).
+        console: where progress and the summary go.
+        extend: continue stored runs that are shorter than the sweep's ``loop.total_steps``.
     """
     if backend not in BACKENDS:
         raise ConfigError("--backend", backend, f"one of {list(BACKENDS)}")
@@ -166,6 +179,11 @@ def estimate_sweep(spec: SweepSpec, out: Path, extend: bool = False) -> list[tup
     ``state`` is what the sweep would find: ``new``, ``resumable``, ``finished``, or
     :data:`CONFLICT` for a directory whose ``config.json`` differs from the sweep's
     (the real sweep refuses to start while one exists).
+
+    Args:
+        spec: the parsed sweep.
+        out: the sweep directory.
+        extend: count shorter stored runs as extended rather than conflicting.
     """
     from rankrl.teachers import pricing
 
@@ -210,7 +228,14 @@ def _last_eval_text(run_dir: Path) -> str:
 def dry_run(
     spec: SweepSpec, out: Path, console: Optional[Console] = None, extend: bool = False
 ) -> list[tuple[str, str, RunEstimate]]:
-    """Print the runs and the estimated teacher requests, tokens and cost of the sweep."""
+    """Print the runs and the estimated teacher requests, tokens and cost of the sweep.
+
+    Args:
+        spec: the parsed sweep.
+        out: the sweep directory.
+        console: where the table goes.
+        extend: as for :func:`estimate_sweep`.
+    """
     console = console or Console(width=max(Console().width, 132))
     rows = estimate_sweep(spec, out, extend)
     by_id = {run.run_id: run for run in spec.runs}

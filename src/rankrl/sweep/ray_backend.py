@@ -81,7 +81,18 @@ def run_ray(
     runner: Optional[Runner] = None,
     progress: Optional[SweepProgress] = None,
 ) -> list[RunOutcome]:
-    """Run ``(run_id, run_dir)`` pairs as Ray tasks; at most ``workers`` in flight when given."""
+    """Run ``(run_id, run_dir)`` pairs as Ray tasks; at most ``workers`` in flight when given.
+
+    Args:
+        runs: ``(run_id, run_dir)`` pairs, each directory holding its ``config.json``.
+        resources: CPUs and GPUs per run.
+        max_retries: Ray's retries of a failed task (each resumes from the run's checkpoint).
+        address: a Ray cluster to join (default: start a local instance, shut down at the end).
+        workers: at most this many runs in flight.
+        local_cpus: CPUs of a local instance (default: enough for ``workers`` runs).
+        runner: how one run is performed (tests pass a fake).
+        progress: the sweep's progress display.
+    """
     import ray
 
     if local_cpus is None:

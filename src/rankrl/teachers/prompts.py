@@ -240,7 +240,13 @@ def load_prompts(
     task: Optional[str] = None,
     task_description: Optional[str] = None,
 ) -> PromptSet:
-    """The paper's prompts, updated from ``prompts_file``, then ``task_description`` for ``task``."""
+    """The paper's prompts, updated from ``prompts_file``, then ``task_description`` for ``task``.
+
+    Args:
+        prompts_file: a YAML or JSON file overriding the paper's prompts (``teacher.prompts_file``).
+        task: the task ``task_description`` describes.
+        task_description: replaces the description of ``task``.
+    """
     prompts = PromptSet()
     if prompts_file is not None:
         data = _read_file(prompts_file)

@@ -70,7 +70,14 @@ class RateLimiter:
 
 
 def backoff_delay(attempt: int, base_s: float, max_s: float, rng: random.Random) -> float:
-    """Delay before retry number ``attempt + 1`` (attempt counts from 0)."""
+    """Delay before retry number ``attempt + 1`` (attempt counts from 0).
+
+    Args:
+        attempt: attempts made so far, from 0.
+        base_s: the first delay's upper bound.
+        max_s: the largest delay.
+        rng: the jitter's generator.
+    """
     return min(max_s, base_s * (2.0**attempt)) * rng.uniform(0.5, 1.0)
 
 

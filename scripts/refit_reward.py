@@ -35,7 +35,8 @@ import numpy as np
 from rankrl.checkpoint import latest_checkpoint
 from rankrl.config import TrainConfig
 from rankrl.loop import Trainer
-from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau, mode_for_method
+from rankrl.methods import method_spec
+from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau
 
 BINS = ((0.0, 1e-6), (1e-6, 0.2), (0.2, 0.5), (0.5, 0.8), (0.8, 1.0))
 
@@ -74,7 +75,7 @@ def replay(trainer: Trainer, split: str) -> RewardModel:
     iterations = np.unique(np.concatenate([t.iteration for t in trainer.dataset.ranking_tables().values()]
                                           + [trainer.dataset.pair_table().iteration]))
     for iteration in iterations:
-        model.fit(labels_up_to(trainer.dataset, int(iteration)), mode_for_method(trainer.method))
+        model.fit(labels_up_to(trainer.dataset, int(iteration)), method_spec(trainer.method).train_mode)
     return model
 
 
@@ -103,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     if not (args.run_dir / "config.json").is_file():
         p.error(f"{args.run_dir}: not a run directory (no config.json)")
     cfg = TrainConfig.load(args.run_dir / "config.json")
-    if cfg.loop.method == "oracle":
+    if not method_spec(cfg.loop.method).learns_reward:
         p.error(f"{args.run_dir}: an Oracle run learns no reward")
     with tempfile.TemporaryDirectory() as tmp:
         trainer = Trainer(cfg, copy_run(args.run_dir, Path(tmp)), resume=True)
@@ -118,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
             model = trainer.reward_model
             for scale in args.logit_scale:
                 model.config = dataclasses.replace(model.config, logit_scale=scale)
-                metrics = model.fit(trainer.dataset, mode_for_method(cfg.loop.method), reinit=True)
+                metrics = model.fit(trainer.dataset, method_spec(cfg.loop.method).train_mode, reinit=True)
                 print(f"refit, logit_scale {scale:g} (val accuracy {metrics['val_accuracy']:.3f}, "
                       f"{metrics['fit_seconds']:.0f} s): {describe(trainer._predict_slots(pick), progress)}", flush=True)
             for split in args.replay:

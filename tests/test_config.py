@@ -12,9 +12,9 @@ from rankrl.config import (
     get_preset,
     paper_preset,
     quickstart_preset,
-    validate,
 )
 from rankrl.errors import ConfigError
+from rankrl.validation import is_validated, validate, validated
 
 # The paper's appendix table "Primary Training and Evaluation Hyperparameters",
 # row by row, mapped onto the configuration field that carries it.
@@ -116,6 +116,9 @@ def test_unknown_preset_lists_choices():
         ({"teacher.mistake_prob": 1.5}, "teacher.mistake_prob"),
         ({"reward.val_fraction": 1.0}, "reward.val_fraction"),
         ({"reward.normalization": "l2"}, "reward.normalization"),
+        ({"reward.inference_precision": "float16"}, "reward.inference_precision"),
+        ({"reward.input": "video"}, "reward.input"),
+        ({"reward.ensemble_size": 0}, "reward.ensemble_size"),
         ({"reward.logit_scale": 0.0}, "reward.logit_scale"),
         ({"sac.batch_size": 0}, "sac.batch_size"),
         ({"sac.device": "tpu"}, "sac.device"),
@@ -148,6 +151,24 @@ def test_unknown_override_field_is_rejected():
         apply_overrides(paper_preset(), {"loop.kk": 3})
     with pytest.raises(ConfigError, match="optimizer"):
         apply_overrides(paper_preset(), {"optimizer.lr": 3})
+
+
+def test_validate_returns_a_normalised_copy_and_leaves_its_argument_alone():
+    cfg = apply_overrides(quickstart_preset(), {"env.task": "door-close", "env.init_states": "fixed",
+                                                "env.hand_start": [0, 0.6, 0.2]})
+    before = cfg.to_dict()
+    checked = validate(cfg)
+    assert cfg.to_dict() == before and not is_validated(cfg)
+    assert checked.env.task == "door-close-v3" and checked.env.hand_start == (0.0, 0.6, 0.2)
+    assert is_validated(checked) and validated(checked) is checked
+
+
+def test_a_validated_config_changed_afterwards_is_checked_again():
+    checked = validate(quickstart_preset())
+    checked.loop.k = 1
+    assert not is_validated(checked)
+    with pytest.raises(ConfigError, match="loop.k"):
+        validated(checked)
 
 
 def test_task_names_resolve_short_and_full():

@@ -11,9 +11,10 @@ import torch
 
 from loop_configs import tiny_config
 from rankrl.checkpoint import latest_checkpoint
-from rankrl.config import TrainConfig
-from rankrl.feedback import calls_per_query
+from rankrl.config import TrainConfig, replace
 from rankrl.loop import Trainer, train
+from rankrl.methods import method_spec
+from rankrl.validation import validate
 
 SUMMARY_KEYS = {
     "final_success_rate",
@@ -52,7 +53,7 @@ def test_every_method_runs_end_to_end(tmp_path, method):
     assert all("feedback" not in line for line in lines[:2])  # no teacher during warm-up
 
     feedback_iterations, m = 4, 2
-    expected_requests = feedback_iterations * m * calls_per_query(method)
+    expected_requests = feedback_iterations * m * method_spec(method).calls_per_label
     assert summary["teacher_requests"] == expected_requests
     if method == "oracle":
         assert summary["labels"] == 0 and "reward" not in lines[-1]
@@ -71,7 +72,9 @@ def test_every_method_runs_end_to_end(tmp_path, method):
     assert {"success_rate", "success_rate_final", "mean_return", "mean_final_progress"} <= set(rows[0])
     assert summary["final_success_rate"] == float(rows[-1]["success_rate"])
 
-    assert TrainConfig.load(tmp_path / "config.json") == cfg
+    # the run saves its validated configuration, and leaves the caller's alone
+    assert TrainConfig.load(tmp_path / "config.json") == replace(validate(cfg), log={"out": str(tmp_path)})
+    assert cfg == tiny_config(**{"loop.method": method})
     assert json.loads((tmp_path / "summary.json").read_text())["env_steps"] == 600
     assert latest_checkpoint(tmp_path).name == "ckpt-00006"  # the last iteration too, for an extension
     assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tb").iterdir())

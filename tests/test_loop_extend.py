@@ -17,12 +17,14 @@ from rankrl.errors import ConfigError
 from rankrl.loop import Trainer, train
 from rankrl.rundir import RunDirError, extension_of, prepare_run_dir, read_summary, run_state
 from rankrl.sweep.orchestrate import CONFLICT, EXTEND, SHORTER, _dry_state
+from rankrl.validation import validate
 
 SHORT, LONG = 600, 900  # six and nine 100-step iterations of the tiny config
 
 
 def _config(steps: int) -> TrainConfig:
-    return tiny_config(**{"loop.total_steps": steps, "log.video_every": 0})
+    """A validated tiny configuration of ``steps`` steps, as every edge passes one on."""
+    return validate(tiny_config(**{"loop.total_steps": steps, "log.video_every": 0}))
 
 
 def _lines(run_dir: Path) -> list[dict]:

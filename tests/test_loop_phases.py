@@ -198,7 +198,7 @@ def test_the_step_schedule_resets_the_critic_before_it_learns(tmp_path):
 
 
 def test_the_step_schedule_is_refused_for_a_learned_reward():
-    from rankrl.config import validate
+    from rankrl.validation import validate
     from rankrl.errors import ConfigError
 
     with pytest.raises(ConfigError, match=r"loop\.update_schedule.*'iteration' for loop\.method 'pl'"):

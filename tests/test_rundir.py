@@ -18,6 +18,7 @@ from loop_configs import SMALL_RUN, tiny_config
 from rankrl.checkpoint import STATE_FILE, checkpoints
 from rankrl.loop import Trainer
 from rankrl.rundir import RunDirError, RunLock, describe_run, prepare_fresh
+from rankrl.validation import validate
 
 
 def rankrl(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -128,7 +129,7 @@ def started(tmp_path) -> Path:
     """A run directory whose run stopped after its first log line, before any checkpoint."""
     run = tmp_path / "run"
     run.mkdir()
-    tiny_config(**SMALL_RUN).save(run / "config.json")
+    validate(tiny_config(**SMALL_RUN)).save(run / "config.json")  # as a run writes it
     (run / "metrics.jsonl").write_text('{"iteration": 0}\n')
     return run
 
@@ -176,8 +177,8 @@ def test_lock_holder_names_the_training_process_and_creates_nothing(tmp_path):
 
 def test_prepare_fresh_allows_the_same_run_stopped_before_any_checkpoint(started):
     run = started
-    assert prepare_fresh(run, tiny_config(**SMALL_RUN)) is None  # nothing resumable would be lost
-    other = tiny_config(**{**SMALL_RUN, "loop.k": 4})
+    assert prepare_fresh(run, validate(tiny_config(**SMALL_RUN))) is None  # nothing resumable would be lost
+    other = validate(tiny_config(**{**SMALL_RUN, "loop.k": 4}))
     with pytest.raises(RunDirError, match=r"other settings \(loop.k: 3 -> 4\)"):
         prepare_fresh(run, other)
     assert "not finished, no checkpoint yet" in describe_run(run)

@@ -4,6 +4,9 @@ Every module receives its own dataclass (``EnvConfig`` for environments,
 ``RewardConfig`` for the reward model, ...), never the whole tree.  The whole
 tree, ``TrainConfig``, is what a run saves as ``config.json`` and loads back.
 
+Validation (:func:`rankrl.validation.validate`) checks a whole tree once, at the edge
+(the CLI, a sweep, :func:`rankrl.loop.train`); the parts trust what they receive.
+
 Presets:
 
 * ``paper``: the hyperparameter table of the paper (appendix "Full
@@ -22,11 +25,9 @@ from pathlib import Path
 from typing import Any, Optional
 
 from rankrl.errors import ConfigError
-from rankrl.methods import METHODS
+from rankrl.methods import METHODS, method_spec
 from rankrl.task_names import resolve_task
 
-TEACHER_KINDS = ("sim", "openai", "human")
-SAMPLINGS = ("uniform", "state-diverse", "disagreement", "entropy")
 ROBOT_VISIBILITY = ("transparent", "fingertips", "ghost", "visible")
 INIT_STATES = ("random", "mt1", "fixed")
 REWARD_SCALES = ("bound", "none")
@@ -316,7 +317,7 @@ class LogConfig:
     """Where and how a run is recorded."""
 
     out: Optional[str] = None
-    """Run directory; default runs/<task>-<method>-k<K>-m<M>-s<seed>."""
+    """Run directory; default ``runs/<task>-<configuration key>-s<seed>`` (rankrl.run_names.run_name)."""
     checkpoint_every: int = 20
     """Iterations between checkpoints (paper: 20); the last iteration is checkpointed too."""
     video_every: int = 20
@@ -472,8 +473,13 @@ def _fraction(name: str, value: Any, *, open_right: bool = True) -> None:
         raise ConfigError(name, value, f"a number in [0, 1{')' if open_right else ']'}")
 
 
-def validate(cfg: TrainConfig) -> TrainConfig:
-    """Check every field; raise :class:`ConfigError` naming the first bad one.  Returns ``cfg``."""
+def check_fields(cfg: TrainConfig) -> None:
+    """Check every field this module can judge alone, normalising ``cfg`` in place (the task's full
+    name, tuples of floats); raise :class:`ConfigError` naming the first bad one.
+
+    Call :func:`rankrl.validation.validate` instead: it works on a copy and also checks the
+    fields whose choices are registries of a higher layer (``teacher.kind``, ``loop.sampling``).
+    """
     _choice("preset", cfg.preset, tuple(PRESETS) + ("custom",))
     e = cfg.env
     e.task = resolve_task(e.task)
@@ -500,7 +506,6 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         raise ConfigError("env.camera", e.camera, "'task' or a Meta-World camera name")
 
     t = cfg.teacher
-    _choice("teacher.kind", t.kind, TEACHER_KINDS)
     if t.beta is not None:
         _at_least("teacher.beta", t.beta, 0, integer=False)
     _fraction("teacher.mistake_prob", t.mistake_prob, open_right=False)
@@ -578,13 +583,12 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("loop.jpeg_quality", lp.jpeg_quality, 1)
     if lp.jpeg_quality > 100:
         raise ConfigError("loop.jpeg_quality", lp.jpeg_quality, "an integer in [1, 100]")
-    _choice("loop.sampling", lp.sampling, SAMPLINGS)
     _at_least("loop.candidate_pool", lp.candidate_pool, 2)
     _at_least("loop.entropy_k", lp.entropy_k, 1)
     _choice("loop.reward_scale", lp.reward_scale, REWARD_SCALES)
     _at_least("loop.random_steps", lp.random_steps, 0)
     _choice("loop.update_schedule", lp.update_schedule, UPDATE_SCHEDULES)
-    if lp.update_schedule == "step" and lp.method != "oracle":
+    if lp.update_schedule == "step" and method_spec(lp.method).learns_reward:
         raise ConfigError(
             "loop.update_schedule", lp.update_schedule,
             f"'iteration' for loop.method {lp.method!r}: 'step' is for the Oracle, whose reward is known "
@@ -599,7 +603,6 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     _at_least("log.checkpoint_every", cfg.log.checkpoint_every, 1)
     _at_least("log.video_every", cfg.log.video_every, 0)
     _at_least("log.video_stride", cfg.log.video_stride, 1)
-    return cfg
 
 
 def replace(cfg: TrainConfig, **sections: dict[str, Any]) -> TrainConfig:

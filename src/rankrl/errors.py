@@ -6,7 +6,10 @@ This module imports nothing from rankrl, so any module may import it.
 from __future__ import annotations
 
 import json
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 class ConfigError(ValueError):
@@ -17,6 +20,17 @@ class ConfigError(ValueError):
         self.value = value
         self.expected = expected
         super().__init__(f"invalid value for {field_name}: {value!r} (expected {expected})")
+
+
+def lookup(table: Mapping[str, T], name: str, field_name: str) -> T:
+    """``table[name]``; an unknown name raises :class:`ConfigError` on ``field_name`` listing the table's names.
+
+    Every registry (methods, query kinds, teachers, reward losses, samplings) is asked through this,
+    so its error always lists exactly what the table holds.
+    """
+    if name not in table:
+        raise ConfigError(field_name, name, f"one of {list(table)}")
+    return table[name]
 
 
 def parse_error_line(err: Exception) -> str:

@@ -34,8 +34,8 @@ import torch
 from rankrl import feedback
 from rankrl.buffer.frames import FrameStore
 from rankrl.buffer.replay import ReplayBuffer
-from rankrl.checkpoint import load_checkpoint, resume_point, save_checkpoint
-from rankrl.config import TrainConfig, validate
+from rankrl.checkpoint import load_checkpoint, save_checkpoint
+from rankrl.config import TrainConfig, replace
 from rankrl.devices import resolve_device
 from rankrl.envs import make_env
 from rankrl.envs.tasks import prompt_cue
@@ -43,13 +43,15 @@ from rankrl.evaluation import EvalResult, evaluate, write_video
 from rankrl.methods import method_spec
 from rankrl.progress import TrainProgress
 from rankrl.provenance import extend_history, provenance
-from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau, mode_for_method
+from rankrl.resume import capture_rng, extension_record, open_run, restore_rng, resume_checkpoint
+from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau
 from rankrl.rl.entropy import StateEntropyReward, intrinsic_batch
 from rankrl.rl.sac import SAC
+from rankrl.run_names import run_name
 from rankrl.runlog import RunLog, read_metrics, training_successes
-from rankrl.task_names import short_name
 from rankrl.teachers import make_teacher
 from rankrl.teachers.base import summarize
+from rankrl.validation import validated
 
 PHASES = ("env", "render", "teacher", "reward_train", "relabel", "sac", "eval", "checkpoint")
 EVAL_SEED_OFFSET = 1_000_003
@@ -57,9 +59,8 @@ EVAL_SEED_OFFSET = 1_000_003
 
 
 def default_run_dir(cfg: TrainConfig) -> Path:
-    lp = cfg.loop
-    k = f"-k{lp.k}" if method_spec(lp.method).listwise else ""
-    return Path("runs") / f"{short_name(cfg.env.task)}-{lp.method}{k}-m{lp.m}-s{lp.seed}"
+    """``runs/<run name>`` (:func:`rankrl.run_names.run_name`), where a run goes without ``log.out``."""
+    return Path("runs") / run_name(cfg)
 
 
 class PhaseTimer:
@@ -106,9 +107,10 @@ class Trainer:
     """
 
     def __init__(self, cfg: TrainConfig, run_dir: Path, resume: bool = False):
-        self.cfg = validate(cfg)
+        self.cfg = cfg = validated(cfg)
         self.run_dir = Path(run_dir)
         self.method = cfg.loop.method
+        self.spec = method_spec(self.method)
         self.seed = cfg.loop.seed
         self.n_iterations = cfg.iterations
         self.device = resolve_device(cfg.sac.device, "sac.device")
@@ -122,7 +124,7 @@ class Trainer:
         self.eval_env = make_env(cfg.env.task, self.seed + EVAL_SEED_OFFSET, cfg.env, pool_seed=self.seed)
         obs_dim = int(np.prod(self.env.observation_space.shape))
         act_dim = int(np.prod(self.env.action_space.shape))
-        self.uses_teacher = feedback.uses_teacher(self.method)
+        self.uses_teacher = self.spec.uses_teacher
         # Frames are rendered whenever a teacher or an image reward will look at them.
         # The Oracle never does, so it skips rendering (videos come from evaluation).
         self.needs_frames = self.uses_teacher and (cfg.reward.input == "image" or cfg.teacher.kind != "sim")
@@ -168,17 +170,7 @@ class Trainer:
         self.extensions: list[dict[str, int]] = []
         self.resume_notes: list[str] = []
         if resume:
-            ckpt, skipped = resume_point(self.run_dir)
-            if ckpt is None:
-                from rankrl.rundir import RunDirError
-
-                every = cfg.log.checkpoint_every
-                raise RunDirError(
-                    self.run_dir,
-                    f"no complete checkpoint to resume from ({'; '.join(skipped) or f'the first is written after iteration {every}'}); "
-                    f"start it again with `rankrl train --config {self.run_dir}/config.json --out {self.run_dir} --overwrite`",
-                )
-            self.resume_notes = [f"skipped incomplete checkpoint {s}" for s in skipped]
+            ckpt, self.resume_notes = resume_checkpoint(self.run_dir, cfg.log.checkpoint_every)
             self._restore(ckpt)
             start_iteration = self.iteration
         self.provenance = extend_history(self.provenance, provenance())
@@ -193,7 +185,7 @@ class Trainer:
         """The factor SAC's rewards are multiplied by (``loop.reward_scale``): 1 / the reward's bound."""
         if self.cfg.loop.reward_scale == "none":
             return 1.0
-        bound = self.env.reward_bound if self.method == "oracle" else self.cfg.reward.reward_clip
+        bound = self.cfg.reward.reward_clip if self.spec.learns_reward else self.env.reward_bound
         return 1.0 / float(bound)
 
     # ------------------------------------------------------------------ collection
@@ -277,7 +269,7 @@ class Trainer:
         cfg = self.cfg.loop
         if self.teacher.budget_exhausted:
             return {"queries": 0, "budget_exhausted": True}
-        n = feedback.group_size(self.method, cfg.k)
+        n = self.spec.frames(cfg.k)
         valid = self.buffer.valid_slots()
         slot_groups = feedback.sample_queries(
             cfg.sampling,
@@ -338,7 +330,7 @@ class Trainer:
         metrics: dict[str, Any] = {}
         if new_labels or not self.reward_fitted:
             with self.timer("reward_train"):
-                metrics = self.reward_model.fit(self.dataset, mode=mode_for_method(self.method))
+                metrics = self.reward_model.fit(self.dataset, mode=self.spec.train_mode)
             self.reward_fitted = True
         with self.timer("relabel"):
             self.buffer.relabel(self._predict_slots, chunk=self.RELABEL_CHUNK)
@@ -395,7 +387,7 @@ class Trainer:
         cfg = self.cfg
         if n_updates == 0 or self.buffer.size < cfg.sac.batch_size:
             return
-        source = "gt" if self.method == "oracle" else "learned"
+        source = "learned" if self.spec.learns_reward else "gt"
         with self.timer("sac"):
             for _ in range(n_updates):
                 if warmup:  # PEBBLE: the intrinsic reward of reaching a state novel to the buffer
@@ -430,9 +422,7 @@ class Trainer:
             "iteration": self.iteration,
             "env_step": self.env_step,
             "rng": self.rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
-            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-            "python_rng": random.getstate(),
+            **capture_rng(),
             "sample_gen": self.sample_gen.get_state(),
             "buffer": self.buffer.state_dict(),
             "frames": self.frames.state_dict() if self.frames is not None else None,
@@ -456,10 +446,7 @@ class Trainer:
         self.iteration = state["iteration"]
         self.env_step = state["env_step"]
         self.rng.bit_generator.state = state["rng"]
-        torch.set_rng_state(state["torch_rng"])
-        if state["cuda_rng"] is not None and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(state["cuda_rng"])
-        random.setstate(state["python_rng"])
+        restore_rng(state)
         self.sample_gen.set_state(state["sample_gen"])
         self.buffer.load_state_dict(state["buffer"])
         if self.frames is not None:
@@ -470,16 +457,12 @@ class Trainer:
         self.reward_fitted = state["reward_fitted"]
         self.reward_metrics = state["reward_metrics"]
         self.provenance = state.get("provenance", [])  # absent from checkpoints written before provenance
-        self.extensions = list(state.get("extensions", []))
         planned = state.get("total_steps", self.cfg.loop.total_steps)  # absent before extensions existed
-        if self.cfg.loop.total_steps > planned:
-            self.extensions.append(
-                {"from_steps": planned, "to_steps": self.cfg.loop.total_steps, "at_iteration": self.iteration}
-            )
-            self.resume_notes.append(
-                f"extending the run from {planned:,} to {self.cfg.loop.total_steps:,} steps, "
-                f"from its checkpoint after iteration {self.iteration}"
-            )
+        self.extensions, note = extension_record(
+            state.get("extensions", []), planned, self.cfg.loop.total_steps, self.iteration
+        )
+        if note is not None:
+            self.resume_notes.append(note)
         if state["last_eval"] is not None:
             row = dict(state["last_eval"])
             self.last_eval = EvalResult(
@@ -653,42 +636,14 @@ def train(
         RunDirError: the directory holds another run, is in use by another process, cannot
             be written, or (resume) has no complete checkpoint, or finished longer than ``cfg`` asks.
     """
-    from rankrl.rundir import (
-        SUMMARY_FILE, RunDirError, RunLock, prepare_fresh, read_summary, require_checkpoint_to_extend,
-    )
-    from rankrl.runlog import write_json_atomic
-
     run_dir = Path(out) if out is not None else Path(cfg.log.out) if cfg.log.out else default_run_dir(cfg)
-    cfg.log.out = str(run_dir)
-    finished = None
-    if resume:
-        summary = read_summary(run_dir)
-        if summary is not None and summary.get("status") == "finished":
-            done = int(summary.get("iterations", 0))
-            if done > cfg.iterations:
-                raise RunDirError(
-                    run_dir,
-                    f"it finished at {summary.get('env_steps', 0):,} steps; a run cannot be shortened "
-                    f"to {cfg.loop.total_steps:,} (its eval.csv holds every step it reached)",
-                )
-            if done == cfg.iterations:
-                return summary  # nothing to do, and nothing is touched
-            require_checkpoint_to_extend(run_dir, cfg.loop.total_steps)
-            finished = summary  # a longer cfg.loop.total_steps: extend the finished run
-    lock = RunLock(run_dir).acquire()
-    try:
-        if not resume and prepare_fresh(run_dir, cfg, overwrite) is not None:
-            lock.release()  # the old run, lock file included, was moved aside
-            lock = RunLock(run_dir).acquire()
+    if cfg.log.out != str(run_dir):
+        cfg = replace(cfg, log={"out": str(run_dir)})
+    cfg = validated(cfg)
+    with open_run(run_dir, cfg, resume, overwrite) as opened:
+        if opened.done is not None:
+            return opened.done
         trainer = Trainer(cfg, run_dir, resume=resume)
-        if finished is not None:
-            if trainer.iteration < int(finished["iterations"]):
-                trainer.resume_notes.append(
-                    f"its newest checkpoint precedes its end: iterations {trainer.iteration + 1}-{finished['iterations']} "
-                    "are run again (resuming repeats them exactly)"
-                )
-            # Until the extension ends, the run is not finished (a report must not read it as done).
-            write_json_atomic(run_dir / SUMMARY_FILE, {**finished, "status": "extending"})
+        opened.started(trainer.iteration)
+        trainer.resume_notes += opened.notes
         return trainer.run(progress_bar=progress_bar)
-    finally:
-        lock.release()

@@ -12,6 +12,9 @@ oracle         (none)        --                  0              no labels: SAC o
 
 RL-VLM-F spends two calls per query: an analysis of the two images, then a
 text-only label call.  This module imports nothing from rankrl but the errors.
+
+Ask a method's facts of its row, ``method_spec(method).listwise``, and a query's of its
+kind, ``query_kind(query.kind).analysis_first``: never compare names.
 """
 
 from __future__ import annotations
@@ -19,18 +22,26 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-from rankrl.errors import ConfigError
+from rankrl.errors import lookup
 
 
 @dataclass(frozen=True)
 class QueryKind:
-    """What a teacher is asked: how many frames, and how many calls an answer costs."""
+    """What a teacher is asked: how many frames, and whether an analysis call precedes the label."""
 
     name: str
     listwise: bool
     """True: K frames to rank; False: two frames to compare."""
-    calls: int
-    """Teacher calls (VLM requests) per query."""
+    analysis_first: bool = False
+    """True: the teacher first describes the two images, then labels them in a second call (RL-VLM-F)."""
+    tie_label: bool = False
+    """True: two frames that look equal are answered as a tie (label 0.5, stored); False: the teacher
+    abstains (a ranking of equal frames says nothing; RL-VLM-F stores no "no preference")."""
+
+    @property
+    def calls(self) -> int:
+        """Teacher calls (VLM requests) per query."""
+        return 2 if self.analysis_first else 1
 
     def frames(self, k: int) -> int:
         """Frames per query when the run's K is ``k``."""
@@ -38,9 +49,9 @@ class QueryKind:
 
 
 QUERY_KIND_SPECS: dict[str, QueryKind] = {
-    "rank": QueryKind("rank", listwise=True, calls=1),
-    "pair": QueryKind("pair", listwise=False, calls=1),
-    "rlvlmf": QueryKind("rlvlmf", listwise=False, calls=2),
+    "rank": QueryKind("rank", listwise=True),
+    "pair": QueryKind("pair", listwise=False, tie_label=True),
+    "rlvlmf": QueryKind("rlvlmf", listwise=False, analysis_first=True),
 }
 QUERY_KINDS: tuple[str, ...] = tuple(QUERY_KIND_SPECS)
 
@@ -55,7 +66,8 @@ class MethodSpec:
     query_kind: Optional[str]
     """A key of :data:`QUERY_KIND_SPECS`; None for a method that asks no teacher."""
     train_mode: Optional[str]
-    """``"pl"`` (Plackett-Luce) or ``"bt"`` (Bradley-Terry); None for a method without a reward model."""
+    """The reward loss, a key of :data:`rankrl.reward.losses.REWARD_LOSSES` (``"pl"``: Plackett-Luce,
+    ``"bt"``: Bradley-Terry); None for a method without a reward model."""
 
     @property
     def query(self) -> Optional[QueryKind]:
@@ -63,7 +75,13 @@ class MethodSpec:
 
     @property
     def uses_teacher(self) -> bool:
+        """Whether the method asks a teacher (and so has M, a sampling and a teacher budget)."""
         return self.query_kind is not None
+
+    @property
+    def learns_reward(self) -> bool:
+        """Whether SAC optimises a learned reward; False: the environment's true reward (the Oracle)."""
+        return self.train_mode is not None
 
     @property
     def listwise(self) -> bool:
@@ -89,21 +107,13 @@ METHOD_SPECS: dict[str, MethodSpec] = {
 }
 METHODS: tuple[str, ...] = tuple(METHOD_SPECS)
 """In the paper's order: PL, BT-Kwise, BT-Pairwise, RL-VLM-F, Oracle."""
-LISTWISE: tuple[str, ...] = tuple(m for m, spec in METHOD_SPECS.items() if spec.listwise)
-"""Methods that rank K frames per query (and so have a K axis)."""
-QUERYLESS: tuple[str, ...] = tuple(m for m, spec in METHOD_SPECS.items() if not spec.uses_teacher)
-"""Methods that ask no teacher (no K, M or sampling)."""
 
 
 def method_spec(method: str) -> MethodSpec:
     """The table row of ``method``; an unknown name raises :class:`ConfigError` on ``loop.method``."""
-    if method not in METHOD_SPECS:
-        raise ConfigError("loop.method", method, f"one of {list(METHODS)}")
-    return METHOD_SPECS[method]
+    return lookup(METHOD_SPECS, method, "loop.method")
 
 
 def query_kind(kind: str) -> QueryKind:
     """The table row of query kind ``kind``; an unknown kind raises :class:`ConfigError`."""
-    if kind not in QUERY_KIND_SPECS:
-        raise ConfigError("query kind", kind, f"one of {list(QUERY_KINDS)}")
-    return QUERY_KIND_SPECS[kind]
+    return lookup(QUERY_KIND_SPECS, kind, "query kind")

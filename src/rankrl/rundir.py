@@ -27,8 +27,9 @@ import time
 from pathlib import Path
 from typing import Any, Literal, Optional
 
-from rankrl.config import TrainConfig, validate
+from rankrl.config import TrainConfig
 from rankrl.errors import ConfigError
+from rankrl.methods import method_spec
 
 RunState = Literal["new", "resumable", "finished"]
 
@@ -86,7 +87,7 @@ def extension_of(stored: TrainConfig, wanted: TrainConfig) -> Optional[tuple[int
 
 
 def _comparable(cfg: TrainConfig) -> dict[str, Any]:
-    data = json.loads(json.dumps(validate(copy.deepcopy(cfg)).to_dict()))
+    data = json.loads(json.dumps(cfg.to_dict()))  # both sides were validated: names and tuples agree
     for section, key in IGNORED_FIELDS:
         data[section].pop(key, None)
     return data
@@ -214,7 +215,7 @@ def describe_run(run_dir: Path) -> str:
     try:
         cfg = TrainConfig.load(run_dir / CONFIG_FILE)
         lp = cfg.loop
-        what = f"{cfg.env.task}, {lp.method}" + (f" K={lp.k} M={lp.m}" if lp.method != "oracle" else "")
+        what = f"{cfg.env.task}, {lp.method}" + (f" K={lp.k} M={lp.m}" if method_spec(lp.method).uses_teacher else "")
         what += f", seed {lp.seed}, {lp.total_steps:,} steps"
     except (OSError, ValueError, TypeError):
         what = "a run with an unreadable config.json"

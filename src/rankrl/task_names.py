@@ -1,7 +1,7 @@
 """Task names: the 50 Meta-World v3 tasks and CartPole, resolution and short names.
 
 Names only (no MuJoCo or Meta-World import), so configuration validation can
-resolve a task.  A run resolves its task once, in :func:`rankrl.config.validate`;
+resolve a task.  A run resolves its task once, in :func:`rankrl.validation.validate`;
 everything after that receives the full name (``drawer-open-v3``).
 """
 

@@ -357,7 +357,8 @@ def test_mt1_starts_come_from_metaworlds_50_positions():
 
 
 def test_bad_initial_state_settings_are_rejected_with_the_choices():
-    from rankrl.config import validate, TrainConfig
+    from rankrl.config import TrainConfig
+    from rankrl.validation import validate
 
     with pytest.raises(ConfigError, match="env.init_states.*random.*mt1.*fixed"):
         validate(TrainConfig(env=EnvConfig(init_states="sometimes")))

@@ -14,7 +14,6 @@ from rankrl.reward import (
     PreferenceDataset,
     RewardModel,
     kendall_tau,
-    mode_for_method,
     trainer,
 )
 from rankrl.reward.losses import bradley_terry_nll, plackett_luce_nll, rank_break
@@ -115,7 +114,7 @@ def test_empty_dataset_and_wrong_inputs_are_rejected():
     model = RewardModel(_state_config(), obs_dim=D)
     with pytest.raises(ValueError, match="no labels"):
         model.fit(PreferenceDataset(), "pl")
-    with pytest.raises(ConfigError, match="mode"):
+    with pytest.raises(ConfigError, match=r"reward loss.*'listwise'.*\['pl', 'bt'\]"):
         model.fit(_ranking_dataset(5), "listwise")
     image_ds = PreferenceDataset("jpeg")
     with pytest.raises(ValueError, match="'state' reward needs 'state' inputs"):
@@ -282,7 +281,8 @@ def test_fixed_split_fits_validate_on_the_same_queries_as_before(monkeypatch):
     model.fit(_ranking_dataset(60), "pl")  # the same first 30 queries, then 30 more
     assert seen[0] == {i for i in seen[1] if i < 30}
     with pytest.raises(ConfigError, match=r"reward.val_split.*resample.*fixed"):
-        from rankrl.config import apply_overrides, paper_preset, validate
+        from rankrl.config import apply_overrides, paper_preset
+        from rankrl.validation import validate
 
         validate(apply_overrides(paper_preset(), {"reward.val_split": "random"}))
 
@@ -318,12 +318,6 @@ def test_pairwise_accuracy_counts_implied_pairs_and_skips_ties():
     # ranking: (2>0) right, (2>1) right, (0>1) wrong; pairs: 0>1 wrong, tie skipped, 2>0 right
     assert trainer.pairwise_accuracy([rankings, pairs], np.arange(4), row_scores) == pytest.approx(3 / 5)
     assert trainer.pairwise_accuracy([rankings, pairs], np.array([0]), torch.zeros(3)) == pytest.approx(0.5)
-
-
-def test_mode_for_method():
-    assert [mode_for_method(m) for m in ("pl", "bt-kwise", "bt-pairwise", "rl-vlm-f")] == ["pl", "bt", "bt", "bt"]
-    with pytest.raises(ConfigError, match="oracle"):
-        mode_for_method("oracle")
 
 
 # --------------------------------------------------------------------------- normalisation and inference
@@ -453,12 +447,6 @@ def test_state_dict_round_trips_through_torch_save(fitted, heldout, tmp_path):
 
 
 def test_bad_configuration_is_reported_with_choices():
-    with pytest.raises(ConfigError, match=r"reward.inference_precision.*float32.*bfloat16"):
-        RewardModel(_state_config(inference_precision="float16"), obs_dim=D)
-    with pytest.raises(ConfigError, match="reward.normalization"):
-        RewardModel(_state_config(normalization="rank"), obs_dim=D)
-    with pytest.raises(ConfigError, match="reward.input"):
-        RewardModel(_state_config(input="video"), obs_dim=D)
     with pytest.raises(ConfigError, match="obs_dim"):
         RewardModel(_state_config())
     with pytest.raises(ConfigError, match="reward.device"):

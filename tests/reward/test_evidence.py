@@ -17,7 +17,8 @@ import pytest
 from rankrl.buffer.frames import decode_jpegs, encode_jpegs
 from rankrl.config import EnvConfig, RewardConfig
 from rankrl.envs import make_env
-from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau, mode_for_method
+from rankrl.methods import method_spec
+from rankrl.reward import PreferenceDataset, RewardModel, kendall_tau
 
 pytestmark = pytest.mark.slow
 
@@ -92,7 +93,7 @@ def test_reward_orders_heldout_frames_by_progress(frames, method):
 
     model = RewardModel(RewardConfig(image_size=SIZE, device="cpu"), seed=0)
     untrained_tau = kendall_tau(model.predict(images[heldout]), progress[heldout])
-    metrics = model.fit(ds, mode_for_method(method), heldout=(images[heldout], progress[heldout]))
+    metrics = model.fit(ds, method_spec(method).train_mode, heldout=(images[heldout], progress[heldout]))
 
     assert metrics["kendall_tau"] >= 0.7, metrics
     assert metrics["kendall_tau"] >= untrained_tau + 0.4, (untrained_tau, metrics)

@@ -498,7 +498,8 @@ def test_the_clamped_log_std_starts_wide_and_both_squashes_keep_their_bounds():
     ],
 )
 def test_bad_log_std_settings_are_config_errors(field, value, match):
-    from rankrl.config import get_preset, validate
+    from rankrl.config import get_preset
+    from rankrl.validation import validate
 
     cfg = get_preset("quickstart")
     setattr(cfg.sac, field, value)
@@ -507,7 +508,8 @@ def test_bad_log_std_settings_are_config_errors(field, value, match):
 
 
 def test_bad_matmul_precision_is_a_config_error():
-    from rankrl.config import get_preset, validate
+    from rankrl.config import get_preset
+    from rankrl.validation import validate
 
     cfg = get_preset("quickstart")
     cfg.sac.matmul_precision = "low"

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from rankrl.errors import ConfigError
-from rankrl.sweep import config_key, load_sweep, parse_config_key, parse_sweep
+from rankrl.run_names import config_key, parse_config_key
+from rankrl.sweep import load_sweep, parse_sweep
 
 SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
 

@@ -185,7 +185,5 @@ def test_request_cap_stops_answering_and_survives_resume():
 def test_bad_configuration_is_rejected():
     with pytest.raises(ConfigError, match="corruption"):
         SimulatedTeacher(TeacherConfig(), seed=0, corruption="shuffle")
-    with pytest.raises(ConfigError, match="mistake_prob"):
-        SimulatedTeacher(TeacherConfig(mistake_prob=1.5), seed=0)
     with pytest.raises(ValueError, match="progress"):
         SimulatedTeacher(TeacherConfig(), seed=0).answer([Query("x", "rank", [JPEG, JPEG], [0, 1], None, "t")])

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional
 
 from rankrl.errors import ConfigError
+from rankrl.methods import method_spec
 from rankrl.report.timeline import (
     MOVED_PROGRESS,
     TimelineRow,
@@ -107,7 +108,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     console.print(describe_run(run_dir), soft_wrap=True)
     lines = read_metrics(run_dir)
     if lines:
-        rows = timeline(lines, learned_reward=cfg.loop.method != "oracle")
+        rows = timeline(lines, learned_reward=method_spec(cfg.loop.method).learns_reward)
         warm = warmup_summary(lines)
         if warm.trajectories:
             console.print(

@@ -28,15 +28,15 @@ import numpy as np
 from rankrl.config import (
     IMAGE_DETAILS,
     REASONING_EFFORTS,
-    TEACHER_KINDS,
     EnvConfig,
     TeacherConfig,
     TrainConfig,
-    validate,
 )
 from rankrl.envs.episodes import FramePool, collect_frames
 from rankrl.errors import ConfigError
 from rankrl.methods import QUERY_KINDS, query_kind
+from rankrl.teachers import TEACHERS
+from rankrl.validation import validate
 
 SAMPLINGS = ("uniform", "spread")
 
@@ -137,7 +137,7 @@ def register_cli(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--task", required=True, help="Meta-World task (short or -v3 name) or cartpole")
     p.add_argument(
-        "--teacher", choices=TEACHER_KINDS, default="sim", help="sim, openai (a VLM), or human (you, at a local web page)"
+        "--teacher", choices=list(TEACHERS), default="sim", help="sim, openai (a VLM), or human (you, at a local web page)"
     )
     p.add_argument(
         "--frames-from",
@@ -295,8 +295,8 @@ def func(args: argparse.Namespace) -> int:
     env_config = EnvConfig(task=args.task, image_size=args.image_size)
     if args.camera is not None:
         env_config.camera = args.camera
-    tcfg = teacher_config_from_args(args)
-    validate(TrainConfig(preset="custom", env=env_config, teacher=tcfg))
+    checked = validate(TrainConfig(preset="custom", env=env_config, teacher=teacher_config_from_args(args)))
+    env_config, tcfg = checked.env, checked.teacher
     from rich.console import Console  # torch and the API client load only once the options are valid
 
     from rankrl.buffer.frames import encode_jpeg
@@ -304,7 +304,7 @@ def func(args: argparse.Namespace) -> int:
     from rankrl.teachers.audit import true_ranking
 
     console = Console()
-    task = env_config.task  # validate resolved it
+    task = env_config.task  # the full name: validate resolved it
     out: Path = args.out
     t0 = time.perf_counter()
     pool = load_frames(args.frames_from, task) if args.frames_from is not None else None

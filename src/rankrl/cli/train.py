@@ -6,15 +6,11 @@ import argparse
 from pathlib import Path
 from typing import Any, Sequence
 
-from rankrl.config import (
-    METHODS,
-    PRESETS,
-    TEACHER_KINDS,
-    TrainConfig,
-    get_preset,
-    validate,
-)
-from rankrl.errors import ConfigError, parse_error_line  # noqa: E402
+from rankrl.config import DEVICES, PRESETS, TrainConfig, get_preset
+from rankrl.errors import ConfigError, parse_error_line
+from rankrl.methods import METHODS
+from rankrl.teachers import TEACHERS
+from rankrl.validation import validate
 
 TRAIN_EPILOG = """\
 Every configuration field can be set with a dotted flag after the shortcuts, for example
@@ -44,7 +40,7 @@ def register_cli(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--m", type=int, help="queries per feedback iteration")
     p.add_argument(
         "--teacher",
-        choices=TEACHER_KINDS,
+        choices=list(TEACHERS),
         help="sim (ground-truth progress), openai (any compatible API) or human (you, at a local web page)",
     )
     p.add_argument("--seed", type=int)
@@ -54,7 +50,7 @@ def register_cli(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, help="total environment steps")
     p.add_argument("--base-url", help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1")
     p.add_argument("--model", help="VLM model name")
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="device for SAC and the reward model")
+    p.add_argument("--device", choices=DEVICES, help="device for SAC and the reward model")
     p.add_argument("--wandb", action="store_true", help="also log to Weights & Biases")
     p.add_argument("--no-progress", action="store_true", help="no live progress bar")
     p.add_argument("--help-fields", action="store_true", help="list every configuration field and exit")
@@ -133,13 +129,13 @@ def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
             clash.append("--out")
         if clash:
             raise RunDirError(run_dir, f"--resume takes the run's own config.json; drop {', '.join(clash)}")
-        cfg = load_run_config(run_dir)
+        stored = load_run_config(run_dir)
         args.config, args.out = run_dir / "config.json", None
-        wanted = build_train_config(args, extra)
-        longer = extension_of(cfg, wanted)
+        cfg = build_train_config(args, extra)  # the run's config.json with this command's options, validated
+        longer = extension_of(stored, cfg)
         if longer is not None:
-            cfg.loop.total_steps = longer[1]  # --steps beyond the run's length extends it
-        diffs = config_differences(cfg, wanted)
+            stored.loop.total_steps = longer[1]  # --steps beyond the run's length extends it
+        diffs = config_differences(stored, cfg)
         if diffs:
             raise RunDirError(
                 run_dir,
@@ -149,7 +145,6 @@ def cmd_train(args: argparse.Namespace, extra: Sequence[str] = ()) -> int:
         if longer is None and run_state(run_dir) == "finished":
             print(f"{run_dir}: already finished ({describe_run(run_dir)}); nothing to do.")
             return 0
-        cfg.log.progress_bar = wanted.log.progress_bar
     else:
         cfg = build_train_config(args, extra)
     # torch and MuJoCo load only now, so that a bad option is reported at once

@@ -38,8 +38,10 @@ def make_env(
         A :class:`~rankrl.envs.metaworld.MetaWorldEnv` or a :class:`~rankrl.envs.cartpole.CartPoleEnv`.
 
     Raises:
-        ConfigError: ``task`` names no task, or ``config`` holds a value the task cannot take
-            (an unknown camera or ``init_states`` mode, a ``start_position`` of the wrong length).
+        ConfigError: ``task`` names no task, or ``config`` holds a value only the task can judge
+            (an unknown camera, a ``start_position`` of the wrong length).  The choices a whole
+            configuration is checked for (``init_states``, ...) are trusted here, checked once by
+            :func:`rankrl.validation.validate`.
     """
     full = resolve_task(task)
     if full == CARTPOLE:

@@ -81,10 +81,6 @@ class CartPoleEnv(RankEnv):
 
     def __init__(self, seed: int, config: Optional[EnvConfig] = None):
         cfg = config if config is not None else EnvConfig(task="cartpole")
-        if cfg.init_states != "random":
-            from rankrl.errors import ConfigError
-
-            raise ConfigError("env.init_states", cfg.init_states, "'random' for cartpole (mt1 and fixed are Meta-World modes)")
         self.config = cfg
         self.task = "cartpole"
         self.short_name = "cartpole"

@@ -187,11 +187,6 @@ class MetaWorldEnv(RankEnv):
         elif cfg.init_states == "mt1":
             self._pool = mt1_positions(self.task, seed if pool_seed is None else pool_seed)
             env._freeze_rand_vec = True
-        elif cfg.init_states != "random":
-            from rankrl.config import INIT_STATES
-            from rankrl.errors import ConfigError
-
-            raise ConfigError("env.init_states", cfg.init_states, f"one of {list(INIT_STATES)}")
         self._progress_fn = make_progress(self.task)
         self._progress = 0.0
         self._policy: Any = None

@@ -212,15 +212,18 @@ def prompt_cue(task: str) -> Callable[[np.ndarray], np.ndarray] | None:
     return _hand_closeness_to_button if short_name(task) == "button-press" else None
 
 
+TASK_PROGRESS: dict[str, Callable[[], Progress]] = {
+    "drawer-open": lambda: JointProgress("goal_slidey", 0.0, lambda env: -float(env.maxDist)),
+    "door-close": lambda: JointProgress("doorjoint", -math.pi / 2, 0.0),
+    "button-press": lambda: JointProgress("btnbox_joint", 0.0, lambda env: -float(env.maxDist)),
+}
+"""Meta-World tasks whose progress is the position of one joint; every other task uses
+:class:`DistanceProgress` (Meta-World's own object-to-target distance)."""
+
+
 def make_progress(task: str) -> Progress:
-    """The progress signal of a Meta-World task (short or full name)."""
+    """The progress signal of a Meta-World task (short or full name): :data:`TASK_PROGRESS` or the distance."""
     name = short_name(task)
-    if name == "drawer-open":
-        return JointProgress("goal_slidey", 0.0, lambda env: -float(env.maxDist))
-    if name == "door-close":
-        return JointProgress("doorjoint", -math.pi / 2, 0.0)
-    if name == "button-press":
-        return JointProgress("btnbox_joint", 0.0, lambda env: -float(env.maxDist))
     if name == CARTPOLE:
         raise ValueError("cartpole computes its own progress (rankrl.envs.cartpole)")
-    return DistanceProgress()
+    return TASK_PROGRESS.get(name, DistanceProgress)()

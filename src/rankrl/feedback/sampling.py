@@ -21,19 +21,26 @@ Every sampler returns an int array ``[M, K]`` of distinct buffer slots per row.
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np
 
-from rankrl.config import SAMPLINGS
-from rankrl.errors import ConfigError
+from rankrl.errors import ConfigError, lookup
 
 ScoreFn = Callable[[np.ndarray], np.ndarray]
 """Maps buffer slots [N] to member scores [E, N] (the reward ensemble's raw outputs)."""
 
 
 def uniform_groups(valid_slots: np.ndarray, m: int, k: int, rng: np.random.Generator) -> np.ndarray:
-    """M independent groups of K distinct slots, uniformly over ``valid_slots``."""
+    """M independent groups of K distinct slots, uniformly over ``valid_slots``.
+
+    Args:
+        valid_slots: the buffer slots to draw from.
+        m: queries.
+        k: frames per query.
+        rng: the run's generator.
+    """
     if len(valid_slots) < k:
         raise ValueError(f"the buffer holds {len(valid_slots)} frames, fewer than K={k}")
     # Sorting random keys per row gives K distinct items per row with no Python loop.
@@ -54,6 +61,14 @@ def state_diverse_groups(
 
     ``stage_score`` holds one value per pool slot (reward-model predictions); without it the
     pool's ``states`` are projected on their first principal component.
+
+    Args:
+        pool_slots: the candidate pool's slots.
+        m: queries.
+        k: frames per query (and bins).
+        rng: the run's generator.
+        stage_score: one score per pool slot (the reward model's predictions), or None.
+        states: the pool's states [P, D], used when there is no ``stage_score``.
     """
     if len(pool_slots) < k:
         raise ValueError(f"the candidate pool holds {len(pool_slots)} frames, fewer than K={k}")
@@ -115,24 +130,100 @@ def active_groups(
     rng: np.random.Generator,
     pool: int,
     member_scores: ScoreFn,
-    criterion: str,
+    criterion: Callable[[np.ndarray], np.ndarray],
 ) -> np.ndarray:
-    """The M highest-scoring of ``pool // K`` random candidate groups, by disagreement or entropy."""
+    """The M highest-scoring of ``pool // K`` random candidate groups.
+
+    Args:
+        valid_slots: the buffer slots to draw from.
+        m: queries to return.
+        k: frames per query.
+        rng: the run's generator.
+        pool: candidate frames (``pool // K`` groups, at least M).
+        member_scores: the reward ensemble's raw scores of slots.
+        criterion: member scores [E, G, K] -> one value per group [G]; the largest are kept.
+    """
     n_groups = max(m, pool // k)
     candidates = uniform_groups(valid_slots, n_groups, k, rng)  # [G, K]
     scores = member_scores(candidates.reshape(-1)).reshape(-1, n_groups, k)  # [E, G, K]
-    if criterion == "disagreement":
-        value = ensemble_disagreement(scores)
-    elif criterion == "entropy":
-        value = pl_entropy(scores.mean(axis=0))
-    else:
-        raise ConfigError("loop.sampling", criterion, "'disagreement' or 'entropy'")
-    best = np.argsort(-value, kind="stable")[:m]
+    best = np.argsort(-criterion(scores), kind="stable")[:m]
     return candidates[best]
 
 
+# --------------------------------------------------------------------------- the samplings by name
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """What a sampling may draw from: the buffer's frames and, once fitted, the reward model."""
+
+    valid_slots: np.ndarray
+    m: int
+    """Queries to return."""
+    k: int
+    """Frames per query."""
+    rng: np.random.Generator
+    pool: int = 1024
+    """Candidate frames the non-uniform samplings choose from (``loop.candidate_pool``)."""
+    member_scores: Optional[ScoreFn] = None
+    """The reward ensemble's raw scores of slots; None until a reward model is fitted."""
+    states: Optional[Callable[[np.ndarray], np.ndarray]] = None
+    """The states of slots (state-diverse sampling before a reward model exists)."""
+
+
+Sampling = Callable[[Candidates], np.ndarray]
+"""Candidates -> int [M, K]: K distinct buffer slots per query."""
+
+
+def sample_uniform(c: Candidates) -> np.ndarray:
+    """The paper's sampling: K distinct frames drawn uniformly, independently per query."""
+    return uniform_groups(c.valid_slots, c.m, c.k, c.rng)
+
+
+def sample_state_diverse(c: Candidates) -> np.ndarray:
+    """One frame from each of K stage bins of a candidate pool (reward scores, else the states' first PC)."""
+    pool_slots = c.rng.choice(c.valid_slots, size=min(c.pool, len(c.valid_slots)), replace=False)
+    if c.member_scores is not None:
+        return state_diverse_groups(pool_slots, c.m, c.k, c.rng, stage_score=c.member_scores(pool_slots).mean(axis=0))
+    if c.states is None:
+        raise ValueError("state-diverse sampling needs a reward model or a states function")
+    return state_diverse_groups(pool_slots, c.m, c.k, c.rng, states=c.states(pool_slots))
+
+
+def sample_disagreement(c: Candidates) -> np.ndarray:
+    """The candidate groups whose ordering the ensemble members disagree on most (uniform before a fit)."""
+    if c.member_scores is None:
+        return sample_uniform(c)
+    return active_groups(c.valid_slots, c.m, c.k, c.rng, c.pool, c.member_scores, ensemble_disagreement)
+
+
+def sample_entropy(c: Candidates) -> np.ndarray:
+    """The candidate groups of highest Plackett-Luce entropy under the ensemble mean (uniform before a fit)."""
+    if c.member_scores is None:
+        return sample_uniform(c)
+    if c.k > 6:
+        raise ConfigError("loop.k", c.k, "K <= 6 for entropy sampling (exact enumeration of K! orderings)")
+    return active_groups(
+        c.valid_slots, c.m, c.k, c.rng, c.pool, c.member_scores, lambda scores: pl_entropy(scores.mean(axis=0))
+    )
+
+
+SAMPLINGS: dict[str, Sampling] = {
+    "uniform": sample_uniform,
+    "state-diverse": sample_state_diverse,
+    "disagreement": sample_disagreement,
+    "entropy": sample_entropy,
+}
+"""The query samplings by name: ``loop.sampling``'s allowed values (see the module docstring)."""
+
+
+def sampling(name: str) -> Sampling:
+    """The sampling ``name`` names; an unknown one raises :class:`ConfigError` listing the others."""
+    return lookup(SAMPLINGS, name, "loop.sampling")
+
+
 def sample_queries(
-    sampling: str,
+    name: str,
     valid_slots: np.ndarray,
     m: int,
     k: int,
@@ -142,21 +233,20 @@ def sample_queries(
     member_scores: Optional[ScoreFn] = None,
     states: Optional[Callable[[np.ndarray], np.ndarray]] = None,
 ) -> np.ndarray:
-    """Dispatch to the configured sampler; the active ones fall back to uniform until a reward model exists."""
-    if sampling not in SAMPLINGS:
-        raise ConfigError("loop.sampling", sampling, f"one of {list(SAMPLINGS)}")
-    if sampling == "uniform":
-        return uniform_groups(valid_slots, m, k, rng)
-    if sampling == "state-diverse":
-        pool_slots = rng.choice(valid_slots, size=min(pool, len(valid_slots)), replace=False)
-        if member_scores is not None:
-            return state_diverse_groups(pool_slots, m, k, rng, stage_score=member_scores(pool_slots).mean(axis=0))
-        if states is None:
-            raise ValueError("state-diverse sampling needs a reward model or a states function")
-        return state_diverse_groups(pool_slots, m, k, rng, states=states(pool_slots))
-    if member_scores is None:
-        return uniform_groups(valid_slots, m, k, rng)
-    if sampling == "entropy" and k > 6:
-        raise ConfigError("loop.k", k, "K <= 6 for entropy sampling (exact enumeration of K! orderings)")
-    return active_groups(valid_slots, m, k, rng, pool, member_scores, sampling)
+    """M queries of K distinct buffer slots, by the sampling ``name`` (a key of :data:`SAMPLINGS`).
 
+    Args:
+        name: the sampling (``loop.sampling``).
+        valid_slots: the buffer slots to draw from.
+        m: queries to return.
+        k: frames per query.
+        rng: the run's generator.
+        pool: candidate frames the non-uniform samplings choose from.
+        member_scores: the reward ensemble's raw scores of slots, once a reward model is fitted;
+            the active samplings fall back to uniform without it.
+        states: the states of slots (state-diverse sampling before a reward model exists).
+
+    Returns:
+        int [M, K] buffer slots.
+    """
+    return sampling(name)(Candidates(valid_slots, m, k, rng, pool, member_scores, states))

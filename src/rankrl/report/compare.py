@@ -17,10 +17,10 @@ import numpy as np
 import pandas as pd
 
 from rankrl.errors import ConfigError
-from rankrl.methods import LISTWISE, QUERYLESS
-from rankrl.report.naming import config_label, ordered_tasks
+from rankrl.methods import method_spec
+from rankrl.report.naming import config_label, method_rows, ordered_tasks
 from rankrl.report.stats import holm, paired_ttest
-from rankrl.sweep.spec import config_key, parse_config_key
+from rankrl.run_names import config_key, parse_config_key
 
 STATS_COLUMNS = ["task", "k", "comparison", "t", "df", "p", "p_holm"]
 """The stats.csv format; ``family``, ``n``, ``mean_a``, ``mean_b`` and ``mean_diff`` follow."""
@@ -40,9 +40,10 @@ class Comparison:
 
 def _complete_key(key: str, base_m: Optional[int]) -> str:
     method, k, m, sampling = parse_config_key(key)
-    if method in LISTWISE and k is None:
+    spec = method_spec(method)
+    if spec.listwise and k is None:
         raise ConfigError("--compare", key, f"a K for {method}, e.g. '{method}-k4'")
-    if method not in QUERYLESS and m is None:
+    if spec.uses_teacher and m is None:
         m = base_m
     return config_key(method, k, m, sampling)
 
@@ -60,7 +61,7 @@ def parse_comparison(text: str, base_m: Optional[int]) -> Comparison:
 
 def default_comparisons(runs: pd.DataFrame, base_m: Optional[int]) -> list[Comparison]:
     """PL vs BT-Kwise at each (K, M, sampling) present for both methods."""
-    listwise = runs[runs["method"].isin(LISTWISE)]
+    listwise = runs[method_rows(runs, lambda spec: spec.listwise)]
     configs = sorted({(int(k), int(m), s) for k, m, s in zip(listwise["k"], listwise["m"], listwise["sampling"])},
                      key=lambda c: (c[1] != base_m, c[1], c[2], c[0]))
     out = []

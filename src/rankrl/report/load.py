@@ -18,11 +18,13 @@ from typing import Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from rankrl.config import INIT_STATES, METHODS, SAMPLINGS
+from rankrl.config import INIT_STATES
 from rankrl.errors import ConfigError
-from rankrl.methods import LISTWISE, QUERYLESS
+from rankrl.feedback.sampling import SAMPLINGS
+from rankrl.methods import METHODS
 from rankrl.provenance import code_label
-from rankrl.sweep.spec import config_key
+from rankrl.report.naming import method_rows
+from rankrl.run_names import config_key
 from rankrl.task_names import short_name
 
 RESULT_COLUMNS = ["task", "method", "k", "m", "seed", "final_success"]
@@ -75,10 +77,12 @@ def normalise(frame: pd.DataFrame, where: str) -> pd.DataFrame:
             raise ConfigError(f"{where}: column {column}", bad[0], f"one of {list(valid)}")
     for column in ("k", "m", "seed"):
         frame[column] = pd.to_numeric(frame[column], errors="raise").astype("Int64")
-    frame.loc[~frame["method"].isin(LISTWISE), "k"] = pd.NA
-    frame.loc[frame["method"].isin(QUERYLESS), "m"] = pd.NA
-    frame.loc[frame["method"].isin(QUERYLESS), "sampling"] = "uniform"
-    missing_k = frame["method"].isin(LISTWISE) & frame["k"].isna()
+    listwise = method_rows(frame, lambda spec: spec.listwise)
+    queryless = ~method_rows(frame, lambda spec: spec.uses_teacher)
+    frame.loc[~listwise, "k"] = pd.NA
+    frame.loc[queryless, "m"] = pd.NA
+    frame.loc[queryless, "sampling"] = "uniform"
+    missing_k = listwise & frame["k"].isna()
     if missing_k.any():
         raise ConfigError(f"{where}: column k", None, "a K for every PL and BT-Kwise row")
     if frame["seed"].isna().any():

@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Callable, Optional
 
 import pandas as pd
 
-from rankrl.methods import LISTWISE, METHOD_SPECS, METHODS, QUERYLESS
+from rankrl.methods import METHOD_SPECS, METHODS, MethodSpec, method_spec
 
 METHOD_NAMES = {method: spec.title for method, spec in METHOD_SPECS.items()}
 METHOD_ORDER = METHODS
 TASK_ORDER = ("drawer-open", "door-close", "button-press")
 """The paper's tasks first, in the paper's order; other tasks follow alphabetically."""
+
+
+def method_rows(frame: pd.DataFrame, fact: Callable[[MethodSpec], bool]) -> pd.Series:
+    """Which rows of ``frame`` hold a method with ``fact``: ``method_rows(runs, lambda spec: spec.listwise)``."""
+    return frame["method"].map(lambda method: bool(fact(method_spec(method)))).astype(bool)
 
 
 def task_title(task: str) -> str:
@@ -27,9 +32,10 @@ def config_label(method: str, k: Optional[int], m: Optional[int], sampling: str,
     """``PL (K=4)``, ``BT-Pairwise``, ``Oracle``; M and sampling are shown only where they differ
     from the report's base M (the most common one) and from uniform sampling: ``PL (K=3, M=1)``."""
     parts = []
-    if method in LISTWISE and k is not None:
+    spec = method_spec(method)
+    if spec.listwise and k is not None:
         parts.append(f"K={k}")
-    if method not in QUERYLESS:
+    if spec.uses_teacher:
         if m is not None and m != base_m:
             parts.append(f"M={m}")
         if sampling != "uniform":
@@ -41,13 +47,13 @@ def config_label(method: str, k: Optional[int], m: Optional[int], sampling: str,
 def config_sort_key(method: str, k: Optional[int], m: Optional[int], sampling: str, base: Optional[int]) -> tuple:
     """Paper order: the main configurations (base M, uniform sampling) first -- PL by K, BT-Kwise by K,
     BT-Pairwise, RL-VLM-F, Oracle -- then the variants (other M or sampling) in the same order."""
-    variant = method not in QUERYLESS and (m != base or sampling != "uniform")
+    variant = method_spec(method).uses_teacher and (m != base or sampling != "uniform")
     return (variant, METHOD_ORDER.index(method), k or 0, m or 0, sampling != "uniform", sampling)
 
 
 def base_m(results: pd.DataFrame) -> Optional[int]:
     """The most common M among runs that ask a teacher (ties: the larger M)."""
-    ms = results.loc[~results["method"].isin(QUERYLESS), "m"].dropna()
+    ms = results.loc[method_rows(results, lambda spec: spec.uses_teacher), "m"].dropna()
     if ms.empty:
         return None
     counts = ms.astype(int).value_counts()

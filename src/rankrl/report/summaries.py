@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from rankrl.report.naming import METHOD_NAMES, ordered_labels, ordered_tasks
+from rankrl.report.naming import METHOD_NAMES, method_rows, ordered_labels, ordered_tasks
 from rankrl.report.stats import aggregate_with_ci, mean_sem
 
 
@@ -38,7 +38,7 @@ def profile_groups(runs: pd.DataFrame) -> dict[str, list[str]]:
 
 def has_metric(runs: pd.DataFrame, column: str) -> bool:
     """Whether any run that asks a teacher has a value for ``column``."""
-    return column in runs and runs.loc[runs["method"] != "oracle", column].notna().any()
+    return column in runs and runs.loc[method_rows(runs, lambda spec: spec.uses_teacher), column].notna().any()
 
 
 def cost_table(runs: pd.DataFrame) -> pd.DataFrame:
@@ -61,7 +61,7 @@ def cost_table(runs: pd.DataFrame) -> pd.DataFrame:
 def quality_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Teacher agreement with ground truth per task and configuration (mean ± SEM across seeds)."""
     rows = []
-    asked = runs[runs["method"] != "oracle"]
+    asked = runs[method_rows(runs, lambda spec: spec.uses_teacher)]
     for task in ordered_tasks(asked):
         for label in ordered_labels(asked):
             here = asked[(asked["task"] == task) & (asked["label"] == label)]

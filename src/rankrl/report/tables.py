@@ -13,7 +13,7 @@ from typing import Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from rankrl.report.naming import ordered_labels, ordered_tasks, task_title
+from rankrl.report.naming import method_rows, ordered_labels, ordered_tasks, task_title
 from rankrl.report.stats import mean_sem
 
 DASH = "–"
@@ -43,7 +43,7 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
 
 def _best(summary: pd.DataFrame) -> set[tuple[str, str]]:
     """(task, label) cells with the highest mean among the learned-reward configurations."""
-    learned = summary[summary["method"] != "oracle"]
+    learned = summary[method_rows(summary, lambda spec: spec.learns_reward)]
     best = set()
     for task, group in learned.groupby("task"):
         top = group["mean"].max()

@@ -6,16 +6,18 @@ See ``docs/reward.md`` for the losses, the training protocol and the normalisati
 from rankrl.reward.dataset import PairTable, PreferenceDataset, RankingTable
 from rankrl.reward.ensemble import RewardModel
 from rankrl.reward.losses import (
+    REWARD_LOSSES,
     bradley_terry_nll,
     plackett_luce_log_prob,
     plackett_luce_nll,
     rank_break,
+    reward_loss,
 )
 from rankrl.reward.nets import RewardCNN, RewardMLP, images_to_tensor
-from rankrl.reward.trainer import MODES, kendall_tau, mode_for_method
+from rankrl.reward.trainer import kendall_tau
 
 __all__ = [
-    "MODES",
+    "REWARD_LOSSES",
     "PairTable",
     "PreferenceDataset",
     "RankingTable",
@@ -25,8 +27,8 @@ __all__ = [
     "bradley_terry_nll",
     "images_to_tensor",
     "kendall_tau",
-    "mode_for_method",
     "plackett_luce_log_prob",
     "plackett_luce_nll",
     "rank_break",
+    "reward_loss",
 ]

@@ -32,17 +32,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from rankrl.config import (
-    NORMALIZATIONS,
-    REWARD_INPUTS,
-    RewardConfig,
-)
+from rankrl.config import RewardConfig
 from rankrl.devices import resolve_device
 from rankrl.errors import ConfigError
 from rankrl.reward.dataset import PreferenceDataset
+from rankrl.reward.losses import reward_loss
 from rankrl.reward.nets import RewardCNN, RewardMLP, images_to_tensor, states_to_tensor
 from rankrl.reward.trainer import (
-    MODES,
     InputCache,
     fit_ensemble,
     kendall_tau,
@@ -70,9 +66,11 @@ class RewardModel:
             times both; on CPU the loop was faster in most runs (vmap lowers the
             convolutions to grouped convolutions).
 
+    ``config`` is trusted to be validated (:func:`rankrl.validation.validate`).
+
     Raises:
-        ConfigError: an unknown input kind, normalisation, inference precision or
-            ``evaluation``; an ensemble size below 1; a state reward without ``obs_dim``.
+        ConfigError: an unknown ``evaluation``, a state reward without ``obs_dim``, or a
+            device that is not available.
 
     Example:
         >>> model = RewardModel(RewardConfig(input="state", device="cpu"), obs_dim=4)  # doctest: +SKIP
@@ -81,14 +79,6 @@ class RewardModel:
     """
 
     def __init__(self, config: RewardConfig, obs_dim: int | None = None, seed: int = 0, *, evaluation: str = "loop"):
-        if config.input not in REWARD_INPUTS:
-            raise ConfigError("reward.input", config.input, f"one of {list(REWARD_INPUTS)}")
-        if config.normalization not in NORMALIZATIONS:
-            raise ConfigError("reward.normalization", config.normalization, f"one of {list(NORMALIZATIONS)}")
-        if isinstance(config.ensemble_size, bool) or not isinstance(config.ensemble_size, int) or config.ensemble_size < 1:
-            raise ConfigError("reward.ensemble_size", config.ensemble_size, "an integer >= 1")
-        if config.inference_precision not in _TRUNK_DTYPES:
-            raise ConfigError("reward.inference_precision", config.inference_precision, f"one of {list(_TRUNK_DTYPES)}")
         if evaluation not in EVALUATIONS:
             raise ConfigError("evaluation", evaluation, f"one of {list(EVALUATIONS)}")
         if config.input == "state" and (not isinstance(obs_dim, int) or obs_dim < 1):
@@ -127,7 +117,8 @@ class RewardModel:
 
         Args:
             dataset: the labels and their frames (or states).
-            mode: the loss, one of :data:`rankrl.reward.MODES` (:func:`mode_for_method` maps a method to it).
+            mode: the loss, a key of :data:`~rankrl.reward.losses.REWARD_LOSSES` (a method's
+                ``method_spec(method).train_mode``).
             heldout: optional ``(inputs, progress)`` of frames kept out of training.
             reinit: start every member from fresh parameters instead of the current
                 ones; None (the default) follows ``config.warm_start``.
@@ -147,8 +138,7 @@ class RewardModel:
             ConfigError: an unknown ``mode``.
             ValueError: the dataset's inputs are not the kind this reward reads (JPEG vs state).
         """
-        if mode not in MODES:
-            raise ConfigError("mode", mode, f"one of {list(MODES)}")
+        reward_loss(mode)  # an unknown name fails here, before any work
         expected = "jpeg" if self.config.input == "image" else "state"
         if dataset.input_kind not in (None, expected):
             raise ValueError(f"a {self.config.input!r} reward needs {expected!r} inputs, the dataset holds {dataset.input_kind!r}")
@@ -220,6 +210,11 @@ class RewardModel:
         The next chunk is fetched (decoded) on a worker thread while the
         current one runs through the ensemble, so decoding overlaps inference;
         at most two chunks are in memory.  Returns float32 [len(slots)].
+
+        Args:
+            fetch: slots -> the reward model's inputs for them (decoded frames or states).
+            slots: the buffer slots to score.
+            batch_size: slots per chunk (default ``config.inference_batch_size``).
         """
         slots = np.asarray(slots)
         size = batch_size or self.config.inference_batch_size

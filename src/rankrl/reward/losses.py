@@ -36,10 +36,13 @@ tiers: two tied frames say nothing about which is better.
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Callable
+from typing import Literal, Optional
 
 import torch
 import torch.nn.functional as F
+
+from rankrl.errors import lookup
 
 Reduction = Literal["mean", "sum", "none"]
 _REDUCTIONS = ("mean", "sum", "none")
@@ -177,3 +180,48 @@ def strict_pairs(tiers: torch.Tensor) -> torch.Tensor:
     k = tiers.shape[1]
     upper, lower = torch.triu_indices(k, k, offset=1, device=tiers.device)
     return tiers[:, upper] != tiers[:, lower]
+
+
+# --------------------------------------------------------------------------- the reward losses
+
+RankingLoss = Callable[[torch.Tensor, torch.Tensor, Optional[torch.Tensor]], torch.Tensor]
+"""``(scores [B, K], ranking [B, K], tiers [B, K] | None) -> loss terms [n]``: how a method learns
+from rankings (pairs are always Bradley-Terry, which for K = 2 is every loss here)."""
+
+
+def plackett_luce_terms(scores: torch.Tensor, ranking: torch.Tensor, tiers: Optional[torch.Tensor]) -> torch.Tensor:
+    """One Plackett-Luce NLL per ranking (PL).
+
+    Args:
+        scores: [B, K] the items' scores.
+        ranking: [B, K] item positions, best first.
+        tiers: [B, K] tier per rank position, or None for strict rankings.
+    """
+    return plackett_luce_nll(scores, ranking, reduction="none", tiers=tiers)
+
+
+def rank_broken_bradley_terry_terms(
+    scores: torch.Tensor, ranking: torch.Tensor, tiers: Optional[torch.Tensor]
+) -> torch.Tensor:
+    """One Bradley-Terry NLL per pair a ranking orders: its C(K, 2) pairs less the tied ones (BT-Kwise).
+
+    Args:
+        scores: [B, K] the items' scores.
+        ranking: [B, K] item positions, best first.
+        tiers: [B, K] tier per rank position, or None for strict rankings.
+    """
+    winner, loser = rank_break(ranking)
+    values = bradley_terry_nll(scores.gather(1, winner), scores.gather(1, loser), 1.0, reduction="none")
+    return values if tiers is None else values[strict_pairs(tiers)]
+
+
+REWARD_LOSSES: dict[str, RankingLoss] = {
+    "pl": plackett_luce_terms,
+    "bt": rank_broken_bradley_terry_terms,
+}
+"""The reward losses by name; a method's ``train_mode`` (:mod:`rankrl.methods`) is one of these keys."""
+
+
+def reward_loss(name: str) -> RankingLoss:
+    """The loss ``name`` names; an unknown one raises :class:`ConfigError` listing the others."""
+    return lookup(REWARD_LOSSES, name, "reward loss")

@@ -36,21 +36,8 @@ from torch import nn
 
 from rankrl.buffer.frames import decode_jpegs
 from rankrl.config import RewardConfig
-from rankrl.errors import ConfigError
-from rankrl.methods import METHOD_SPECS
 from rankrl.reward.dataset import PreferenceDataset
-from rankrl.reward.losses import bradley_terry_nll, plackett_luce_nll, rank_break, strict_pairs
-
-MODES = ("pl", "bt")
-
-
-def mode_for_method(method: str) -> str:
-    """The training mode of a feedback method: ``pl`` -> ``"pl"``; BT-Kwise, BT-Pairwise, RL-VLM-F -> ``"bt"``."""
-    spec = METHOD_SPECS.get(method)
-    if spec is None or spec.train_mode is None:
-        trained = sorted(m for m, s in METHOD_SPECS.items() if s.train_mode is not None)
-        raise ConfigError("loop.method", method, f"one of {trained} (oracle trains no reward model)")
-    return spec.train_mode
+from rankrl.reward.losses import REWARD_LOSSES, bradley_terry_nll, rank_break, strict_pairs
 
 
 def kendall_tau(
@@ -72,6 +59,11 @@ def kendall_tau(
     Somers' D of reward given progress, and it matches the label audit's
     Kendall tau, (C - D) / (C + D), whenever the reward has no ties.  Computed
     in O(N log N) from scipy's tau-b.  NaN when no pair has different progress.
+
+    Args:
+        pred: predicted rewards [N].
+        progress: ground-truth progress [N].
+        resolution: progress differences below this are ties.
     """
     from scipy.stats import kendalltau
 
@@ -215,20 +207,21 @@ def query_loss(
     """(sum of loss terms, number of terms) for queries ``idx`` of ``group`` with item scores [B, K].
 
     The likelihoods see ``logit_scale * scores`` (``reward.logit_scale``).
+
+    Args:
+        group: queries of one kind and size.
+        idx: which of the group's queries.
+        scores: [B, K] the items' scores, in the order shown.
+        mode: the reward loss, a key of :data:`~rankrl.reward.losses.REWARD_LOSSES` (rankings only).
+        logit_scale: factor on the scores inside the likelihood (``reward.logit_scale``).
     """
     if logit_scale != 1.0:
         scores = scores * logit_scale
     if group.kind == "pair":
         assert group.label is not None
         values = bradley_terry_nll(scores[:, 0], scores[:, 1], group.label[idx], reduction="none")
-    elif mode == "pl":
-        values = plackett_luce_nll(scores, group.ranking[idx], reduction="none", tiers=_tiers(group, idx))
     else:
-        winner, loser = rank_break(group.ranking[idx])
-        values = bradley_terry_nll(scores.gather(1, winner), scores.gather(1, loser), 1.0, reduction="none")
-        tiers = _tiers(group, idx)
-        if tiers is not None:
-            values = values[strict_pairs(tiers)]
+        values = REWARD_LOSSES[mode](scores, group.ranking[idx], _tiers(group, idx))
     return values.sum(), values.numel()
 
 
@@ -243,6 +236,11 @@ def pairwise_accuracy(groups: list[QueryGroup], ids: np.ndarray, row_scores: tor
     """Fraction of labelled pairwise relations (all C(K,2) of a ranking; non-tie pairs) the scores agree with.
 
     ``row_scores[r]`` is the score of cache row ``r``; equal scores count as half right.
+
+    Args:
+        groups: the dataset's query groups.
+        ids: global query ids to score.
+        row_scores: [cache rows] the member's (or ensemble's) score of each cached frame.
     """
     offsets = _offsets(groups)
     correct = torch.zeros((), dtype=torch.float64, device=row_scores.device)
@@ -288,7 +286,13 @@ def _validation_size_bounds(n: int, val_fraction: float) -> tuple[int, int]:
 
 
 def split_queries(n: int, val_fraction: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """(train ids, val ids): a random ``val_fraction`` of ``n`` queries, at least one each when n >= 2 and fraction > 0."""
+    """(train ids, val ids): a random ``val_fraction`` of ``n`` queries, at least one each when n >= 2 and fraction > 0.
+
+    Args:
+        n: queries in the dataset.
+        val_fraction: the share held out for validation.
+        rng: the fit's generator.
+    """
     low, high = _validation_size_bounds(n, val_fraction)
     n_val = min(max(round(val_fraction * n), low), high)
     perm = rng.permutation(n)
@@ -302,6 +306,11 @@ def fixed_split(groups: Sequence[QueryGroup], val_fraction: float, seed: int) ->
     ever get appended, so a query keeps its ``u`` and its side as the dataset grows: the
     validation set of a later fit contains that of an earlier one.  At least one query
     lands on each side when there are two or more.
+
+    Args:
+        groups: the dataset's query groups.
+        val_fraction: the share held out for validation.
+        seed: seeds each group's stream (the model's seed).
     """
     draws = [
         np.random.default_rng([seed, 0 if g.kind == "ranking" else 1, int(g.rows.shape[1])]).random(len(g.rows))
@@ -332,7 +341,15 @@ Preprocess = Callable[[torch.Tensor], torch.Tensor]
 
 
 def score_rows(member: nn.Module, cache: InputCache, rows: torch.Tensor, preprocess: Preprocess, chunk: int) -> torch.Tensor:
-    """Scores of cache ``rows`` [n] (no grad), in chunks of ``chunk`` frames."""
+    """Scores of cache ``rows`` [n] (no grad), in chunks of ``chunk`` frames.
+
+    Args:
+        member: one reward network.
+        cache: the decoded inputs of the labelled frames.
+        rows: cache rows to score.
+        preprocess: cache entries -> the network's input.
+        chunk: frames per forward pass.
+    """
     with torch.inference_mode():
         parts = [member(preprocess(cache.data[rows[i : i + chunk]])) for i in range(0, len(rows), chunk)]
     return torch.cat(parts) if parts else torch.zeros(0, device=cache.device)
@@ -343,7 +360,18 @@ def evaluate_loss(
     member: nn.Module, groups: list[QueryGroup], ids: np.ndarray, mode: str, cache: InputCache,
     preprocess: Preprocess, chunk: int, logit_scale: float = 1.0,
 ) -> float:
-    """Mean loss term over queries ``ids``, scoring each distinct frame once."""
+    """Mean loss term over queries ``ids``, scoring each distinct frame once.
+
+    Args:
+        member: one reward network.
+        groups: the dataset's query groups.
+        ids: global query ids to evaluate.
+        mode: the reward loss (see :func:`query_loss`).
+        cache: the decoded inputs of the labelled frames.
+        preprocess: cache entries -> the network's input.
+        chunk: frames per forward pass.
+        logit_scale: factor on the scores inside the likelihood.
+    """
     split = _split_by_group(ids, _offsets(groups))
     device = cache.device
     needed = torch.unique(torch.cat([groups[g].rows[torch.as_tensor(l, device=device)].reshape(-1) for g, l in split]))
@@ -374,6 +402,18 @@ def train_member(
     Leaves ``member`` with the parameters of its best validation epoch (the
     last epoch when there is no validation set).  ``eval_chunk``: frames per
     forward pass when scoring validation frames (default ``inference_batch_size``).
+
+    Args:
+        member: the reward network to train (in place).
+        groups: the dataset's query groups.
+        train_ids: the member's bootstrap resample of the training queries.
+        val_ids: the validation queries (early stopping).
+        mode: the reward loss (see :func:`query_loss`).
+        config: batch size, learning rate, epochs, patience.
+        cache: the decoded inputs of the labelled frames.
+        preprocess: cache entries -> the network's input.
+        rng: shuffles the batches.
+        eval_chunk: frames per forward pass when validating (default ``config.inference_batch_size``).
     """
     device = cache.device
     offsets = _offsets(groups)
@@ -436,9 +476,18 @@ def fit_ensemble(
 
     ``config.val_split`` picks the validation queries: ``resample`` from ``rng``, ``fixed``
     with :func:`fixed_split` and ``split_seed``.
+
+    Args:
+        members: the reward networks (trained in place).
+        dataset: all labels so far.
+        mode: the reward loss (see :func:`query_loss`).
+        config: the reward settings (``val_fraction``, ``val_split``, training).
+        cache: the decoded inputs of the labelled frames (updated here).
+        preprocess: cache entries -> the network's input.
+        rng: the fit's generator (split, bootstraps, batches).
+        eval_chunk: frames per forward pass when validating.
+        split_seed: seeds the ``fixed`` validation split.
     """
-    if mode not in MODES:
-        raise ConfigError("mode", mode, f"one of {list(MODES)}")
     start = time.perf_counter()
     cache.update(dataset)
     groups = build_groups(dataset, cache)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from rankrl.feedback.methods import build_queries, store_labels
+from rankrl.feedback.labels import build_queries, store_labels
 from rankrl.reward.dataset import PreferenceDataset
 from rankrl.study.grid import TeacherSpec
 from rankrl.study.pool import StudyPool
@@ -34,6 +34,12 @@ def query_frames(train_ids: np.ndarray, k: int, n: int, rng: np.random.Generator
 
     Queries are drawn one after another, so the first ``m`` rows are the same
     for any ``n >= m``.
+
+    Args:
+        train_ids: the frames queries may show.
+        k: frames per query.
+        n: queries.
+        rng: the stream of this (seed, task, K).
     """
     return np.stack([rng.choice(train_ids, size=k, replace=False) for _ in range(n)]).astype(np.int64)
 

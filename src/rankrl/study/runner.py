@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from rankrl.buffer.frames import decode_jpegs
+from rankrl.methods import method_spec
 from rankrl.reward.ensemble import RewardModel
-from rankrl.reward.trainer import mode_for_method
 from rankrl.study.grid import Series, StudyGrid
 from rankrl.study.labels import derived_seed, label_stream
 from rankrl.study.metrics import HeldoutSets, heldout_sets, score_reward
@@ -70,7 +70,7 @@ def run_series(series: Series, grid: StudyGrid, settings: StudySettings, ctx: Ta
                             seed=derived_seed(series.seed, "model", series.task, f"k{series.k}", f"q{budget.queries}"))
         epochs = 0
         if len(stream.dataset):
-            epochs = int(model.fit(stream.dataset, mode_for_method(series.method))["epochs"])
+            epochs = int(model.fit(stream.dataset, method_spec(series.method).train_mode)["epochs"])
         scores = score_reward(model.predict(ctx.heldout_inputs(series.input)), ctx.heldout)
         frames = budget.queries * series.k
         rows.append({

@@ -6,7 +6,7 @@ See ``docs/sweeps.md`` for the file format, the backends and the dry-run estimat
 from rankrl.lazy import lazy_exports
 
 _MODULES = {
-    "rankrl.sweep.spec": ("Resources", "RunSpec", "SweepSpec", "config_key", "load_sweep", "parse_config_key", "parse_sweep"),
+    "rankrl.sweep.spec": ("Resources", "RunSpec", "SweepSpec", "load_sweep", "parse_sweep"),
     "rankrl.sweep.estimate": ("RunEstimate", "estimate_run"),
     "rankrl.sweep.execute": ("RunOutcome", "execute_run", "train_command"),
     "rankrl.sweep.orchestrate": ("dry_run", "estimate_sweep", "run_sweep"),

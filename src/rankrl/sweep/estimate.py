@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import Any, Optional
 
 from rankrl.config import TrainConfig
-from rankrl.feedback import calls_per_query, group_size
 from rankrl.methods import method_spec
 
 
@@ -47,8 +46,8 @@ def feedback_iterations(cfg: TrainConfig) -> int:
 
 def estimate_run(cfg: TrainConfig, prices: Optional[dict[str, Any]] = None) -> RunEstimate:
     """Teacher requests, tokens and cost of one run (see the module docstring for the formulas)."""
-    method = cfg.loop.method
-    calls = calls_per_query(method)
+    spec = method_spec(cfg.loop.method)
+    calls = spec.calls_per_label
     queries = feedback_iterations(cfg) * cfg.loop.m if calls else 0
     if cfg.teacher.max_requests is not None:
         queries = min(queries, cfg.teacher.max_requests // calls)
@@ -61,7 +60,7 @@ def estimate_run(cfg: TrainConfig, prices: Optional[dict[str, Any]] = None) -> R
     if prices is None:
         prices = pricing.load_prices(cfg.teacher.prices_file)
     per_in, per_out = pricing.estimate_request_tokens(
-        method_spec(method).query_kind, group_size(method, cfg.loop.k), cfg.env.image_size, cfg.teacher.image_detail
+        spec.query_kind, spec.frames(cfg.loop.k), cfg.env.image_size, cfg.teacher.image_detail
     )
     model = cfg.teacher.model
     if pricing.lookup(model, prices) is None:

@@ -24,19 +24,14 @@ from typing import Any, Optional
 
 import yaml
 
-from rankrl.config import (
-    METHODS,
-    PRESETS,
-    SAMPLINGS,
-    TrainConfig,
-    apply_overrides,
-    get_preset,
-    validate,
-)
+from rankrl.config import PRESETS, TrainConfig, apply_overrides, get_preset
 from rankrl.errors import ConfigError, parse_error_line
-from rankrl.methods import LISTWISE, QUERYLESS
+from rankrl.feedback.sampling import SAMPLINGS
+from rankrl.methods import METHOD_SPECS, METHODS, method_spec
+from rankrl.run_names import config_key, listwise_methods
 from rankrl.rundir import config_differences
 from rankrl.task_names import resolve_task, short_name
+from rankrl.validation import validate
 
 
 class _SweepLoader(yaml.SafeLoader):
@@ -64,46 +59,6 @@ METHOD_KEYS = ("method", "k", "m", "sampling")
 RESOURCE_KEYS = ("num_cpus", "num_gpus")
 AXIS_FIELDS = ("env.task", "loop.method", "loop.k", "loop.m", "loop.sampling", "loop.seed", "log.out")
 """Fields the grid owns; overrides may not set them."""
-
-
-def config_key(method: str, k: Optional[int], m: Optional[int], sampling: str = "uniform") -> str:
-    """The configuration part of a run id: ``pl-k4-m4``, ``bt-pairwise-m4``, ``oracle``, ``pl-k3-m1-state-diverse``."""
-    parts = [method]
-    if method in LISTWISE and k is not None:
-        parts.append(f"k{k}")
-    if method not in QUERYLESS:
-        if m is not None:
-            parts.append(f"m{m}")
-        if sampling != "uniform":
-            parts.append(sampling)
-    return "-".join(parts)
-
-
-def parse_config_key(key: str) -> tuple[str, Optional[int], Optional[int], str]:
-    """Inverse of :func:`config_key`: ``"pl-k3-m1-state-diverse"`` -> ``("pl", 3, 1, "state-diverse")``."""
-    method = next((m for m in sorted(METHODS, key=len, reverse=True) if key == m or key.startswith(m + "-")), None)
-    if method is None:
-        raise ConfigError("configuration", key, f"a key starting with one of {list(METHODS)}, e.g. 'pl-k4-m4'")
-    rest = key[len(method) + 1 :]
-    k = m = None
-    sampling = "uniform"
-    match = re.fullmatch(r"(?:k(\d+))?-?(?:m(\d+))?-?(.*)", rest)
-    if match is None:  # pragma: no cover - the pattern matches every string
-        raise ConfigError("configuration", key, "method[-kK][-mM][-sampling]")
-    k_text, m_text, sampling_text = match.groups()
-    if k_text is not None:
-        if method not in LISTWISE:
-            raise ConfigError("configuration", key, f"K only for the listwise methods {list(LISTWISE)}")
-        k = int(k_text)
-    if m_text is not None:
-        m = int(m_text)
-    if sampling_text:
-        if sampling_text not in SAMPLINGS:
-            raise ConfigError("configuration", key, f"a sampling suffix from {list(SAMPLINGS)}")
-        sampling = sampling_text
-    if method in QUERYLESS and (m is not None or sampling != "uniform"):
-        raise ConfigError("configuration", key, "'oracle' with no K, M or sampling")
-    return method, k, m, sampling
 
 
 @dataclass(frozen=True)
@@ -224,11 +179,11 @@ def _method_entries(value: Any, where: str, block: dict[str, Any]) -> list[tuple
         ks = _ints(entry.get("k", block["k"]), f"{here}.k", 2)
         ms = _ints(entry.get("m", block["m"]), f"{here}.m", 1)
         samplings = _choices(entry.get("sampling", block["sampling"]), f"{here}.sampling", SAMPLINGS)
-        if method not in LISTWISE:
+        if not METHOD_SPECS[method].listwise:
             if "k" in entry:
-                raise ConfigError(f"{here}.k", entry["k"], f"no K: only {list(LISTWISE)} rank K frames")
+                raise ConfigError(f"{here}.k", entry["k"], f"no K: only {listwise_methods()} rank K frames")
             ks = [None]
-        if method in QUERYLESS:
+        if not METHOD_SPECS[method].uses_teacher:
             ms, samplings = [None], ["uniform"]
         entries.append((method, ks, ms, samplings))
     return entries
@@ -260,13 +215,23 @@ def _resources(value: Any) -> Resources:
 
 def build_config(base: TrainConfig, task: str, method: str, k: Optional[int], m: Optional[int],
                  sampling: str, seed: int) -> TrainConfig:
-    """The base configuration with one grid point applied and validated."""
+    """The base configuration with one grid point applied and validated.
+
+    Args:
+        base: the sweep's configuration, its overrides applied.
+        task: the grid point's task.
+        method: its method.
+        k: its K (None for methods without one).
+        m: its M (None for methods without a teacher).
+        sampling: its query sampling.
+        seed: its seed.
+    """
     axes: dict[str, Any] = {"env.task": task, "loop.method": method, "loop.seed": seed}
     if k is not None:
         axes["loop.k"] = k
     if m is not None:
         axes["loop.m"] = m
-    if method not in QUERYLESS:
+    if method_spec(method).uses_teacher:
         axes["loop.sampling"] = sampling
     return validate(apply_overrides(base, axes))
 
@@ -280,6 +245,13 @@ def parse_sweep(data: Any, *, name: str = "sweep", extra_overrides: Optional[dic
     never built, so an override that only the kept runs accept (an Oracle-only setting in a
     sweep that also lists PL) is no error.
     Raises :class:`ConfigError` naming the offending key or value and the valid choices.
+
+    Args:
+        data: the sweep mapping.
+        name: the sweep's name when the mapping gives none.
+        extra_overrides: dotted overrides applied after the file's (``--set``, ``--steps``).
+        source: the file it came from, for messages.
+        only: globs of run ids to keep (``--only``).
     """
     data = _check_keys(data, TOP_KEYS, "")
     preset = data.get("preset", "paper")
@@ -360,7 +332,13 @@ def load_sweep(path: str | Path, extra_overrides: Optional[dict[str, Any]] = Non
                only: Optional[list[str]] = None) -> SweepSpec:
     """Read and validate a sweep file (only the runs ``only`` selects; see :func:`parse_sweep`).
 
-    Errors name the file and the bad key or value."""
+    Errors name the file and the bad key or value.
+
+    Args:
+        path: the YAML file.
+        extra_overrides: as for :func:`parse_sweep`.
+        only: as for :func:`parse_sweep`.
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError("sweep file", str(path), "an existing YAML file")

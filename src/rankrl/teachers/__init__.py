@@ -1,18 +1,41 @@
 """Teachers rank frames: a simulated ranker over ground-truth progress, a VLM over any
 OpenAI-compatible API, or a person at a local web page.  All return :class:`TeacherResult`
-and keep the same counters."""
+and keep the same counters.
+
+:data:`TEACHERS` names them: ``teacher.kind``'s allowed values, the ``--teacher`` choices and
+the error for an unknown kind all come from it.  Each class is imported only when a run asks
+for it, so that ``rankrl --help`` never loads an HTTP client.
+"""
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 from typing import Optional
 
-from rankrl.config import TEACHER_KINDS, TeacherConfig
-from rankrl.errors import ConfigError
+from rankrl.config import TeacherConfig
+from rankrl.errors import lookup
+from rankrl.lazy import lazy_exports
 from rankrl.teachers.base import Query, Teacher, TeacherResult, summarize
-from rankrl.teachers.human import HumanTeacher
-from rankrl.teachers.simulated import SimulatedTeacher
-from rankrl.teachers.vlm import VLMTeacher
+
+TEACHERS: dict[str, str] = {
+    "sim": "rankrl.teachers.simulated:SimulatedTeacher",
+    "openai": "rankrl.teachers.vlm:VLMTeacher",
+    "human": "rankrl.teachers.human:HumanTeacher",
+}
+"""``teacher.kind`` -> ``module:class`` of a :class:`Teacher` subclass (built by its ``from_config``)."""
+
+
+def check_teacher_kind(kind: str) -> str:
+    """``kind`` if :data:`TEACHERS` names it; else :class:`ConfigError` listing the kinds (imports nothing)."""
+    lookup(TEACHERS, kind, "teacher.kind")
+    return kind
+
+
+def teacher_class(kind: str) -> type[Teacher]:
+    """The class of the teacher ``kind`` names, imported now."""
+    module, name = TEACHERS[check_teacher_kind(kind)].split(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def cache_dir_for(config: TeacherConfig, run_dir: Optional[Path]) -> Optional[Path]:
@@ -38,7 +61,7 @@ def make_teacher(config: TeacherConfig, task: str, seed: int, run_dir: Optional[
         run_dir: the run directory (the VLM and human teachers keep their response cache there).
 
     Returns:
-        A :class:`SimulatedTeacher`, :class:`VLMTeacher` or :class:`HumanTeacher`.
+        An instance of the class :data:`TEACHERS` names for ``config.kind``.
 
     Raises:
         ConfigError: ``config.kind`` is not a teacher kind, a prompts or price file is
@@ -51,22 +74,26 @@ def make_teacher(config: TeacherConfig, task: str, seed: int, run_dir: Optional[
         load_prompts(config.prompts_file, task, config.task_description)
     if config.prices_file is not None:
         load_prices(config.prices_file)
-    if config.kind == "sim":
-        return SimulatedTeacher(config, seed)
-    if config.kind == "openai":
-        return VLMTeacher(config, task, seed, cache_dir=cache_dir_for(config, run_dir))
-    if config.kind == "human":
-        return HumanTeacher(config, task, seed, cache_dir=cache_dir_for(config, run_dir))
-    raise ConfigError("teacher.kind", config.kind, f"one of {list(TEACHER_KINDS)}")
+    return teacher_class(config.kind).from_config(config, task, seed, cache_dir_for(config, run_dir))
 
+
+__getattr__, __dir__, _lazy_names = lazy_exports(
+    __name__,
+    {
+        "rankrl.teachers.human": ("HumanTeacher",),
+        "rankrl.teachers.simulated": ("SimulatedTeacher",),
+        "rankrl.teachers.vlm": ("VLMTeacher",),
+    },
+)
 
 __all__ = [
-    "HumanTeacher",
+    "TEACHERS",
     "Query",
-    "SimulatedTeacher",
     "Teacher",
     "TeacherResult",
-    "VLMTeacher",
+    "check_teacher_kind",
     "make_teacher",
     "summarize",
+    "teacher_class",
+    *_lazy_names,
 ]

@@ -15,10 +15,14 @@ import threading
 from abc import ABC, abstractmethod
 from collections import Counter
 from dataclasses import asdict, dataclass, field
-from typing import Any, Callable, Iterable, Optional
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional
 
-from rankrl.methods import QUERY_KINDS
+from rankrl.methods import QUERY_KINDS, QueryKind, query_kind
 from rankrl.teachers.audit import audit_ranking
+
+if TYPE_CHECKING:
+    from rankrl.config import TeacherConfig
 
 
 @dataclass
@@ -56,12 +60,17 @@ class Query:
             raise ValueError(f"query {self.query_id}: {len(self.jpegs)} images but {len(self.uids)} uids")
         if len(self.jpegs) < 2:
             raise ValueError(f"query {self.query_id}: needs at least 2 frames, got {len(self.jpegs)}")
-        if self.kind != "rank" and len(self.jpegs) != 2:
+        if not self.spec.listwise and len(self.jpegs) != 2:
             raise ValueError(f"query {self.query_id}: kind {self.kind!r} needs exactly 2 frames, got {len(self.jpegs)}")
         if self.progress is not None and len(self.progress) != len(self.jpegs):
             raise ValueError(
                 f"query {self.query_id}: {len(self.progress)} progress values for {len(self.jpegs)} frames"
             )
+
+    @property
+    def spec(self) -> QueryKind:
+        """The query kind's row of the table (:data:`rankrl.methods.QUERY_KIND_SPECS`)."""
+        return query_kind(self.kind)
 
     @property
     def k(self) -> int:
@@ -239,6 +248,23 @@ class Teacher(ABC):
     def __init__(self) -> None:
         self._tally = ResultTally()
         self._status_callback: Optional[StatusCallback] = None
+
+    @classmethod
+    def from_config(
+        cls, config: TeacherConfig, task: str, seed: int, cache_dir: Optional[Path] = None
+    ) -> "Teacher":
+        """The teacher a run asks for (:func:`rankrl.teachers.make_teacher` calls this).
+
+        The default passes all four on; a teacher whose constructor takes other
+        arguments overrides it.
+
+        Args:
+            config: the run's ``teacher`` section.
+            task: the run's task (full name).
+            seed: the run's seed.
+            cache_dir: where a response cache may live (None: no cache).
+        """
+        return cls(config, task, seed, cache_dir=cache_dir)
 
     def on_status(self, callback: Optional[StatusCallback]) -> None:
         """Send the teacher's status lines to ``callback`` (the progress bar); None stops sending.

@@ -95,7 +95,14 @@ def lookup(model: str, prices: Prices) -> Optional[dict[str, float]]:
 
 
 def cost(model: str, input_tokens: int, output_tokens: int, prices: Prices) -> float:
-    """Estimated USD cost of ``input_tokens`` and ``output_tokens`` with ``model``."""
+    """Estimated USD cost of ``input_tokens`` and ``output_tokens`` with ``model``.
+
+    Args:
+        model: the model's name, looked up in ``prices``.
+        input_tokens: tokens sent.
+        output_tokens: tokens received.
+        prices: the price table (:func:`load_prices`).
+    """
     entry = lookup(model, prices)
     if entry is None:
         if model not in _warned:
@@ -134,13 +141,20 @@ def call_tokens(kind: str, k: int, image_size: int, detail: str) -> list[tuple[i
     The text part uses the paper's longest task description (button press), so
     the estimate errs high.  RL-VLM-F's analysis call is followed by a text-only
     label call whose input holds the ~300-token analysis.
+
+    Args:
+        kind: the query kind.
+        k: the run's K.
+        image_size: the frames' side in pixels.
+        detail: the image detail sent (``teacher.image_detail``).
     """
     from rankrl.teachers.prompts import PromptSet
 
-    n = query_kind(kind).frames(k)
+    spec = query_kind(kind)
+    n = spec.frames(k)
     prompts = PromptSet()
     per_image = image_tokens(image_size, detail) + IMAGE_LABEL_TOKENS
-    if kind == "rlvlmf":
+    if spec.analysis_first:
         analysis = _text_tokens(" ".join(prompts.analysis_parts("button-press"))) + MESSAGE_OVERHEAD_TOKENS
         selection = _text_tokens(prompts.selection_prompt("")) + MESSAGE_OVERHEAD_TOKENS + ANALYSIS_OUTPUT_TOKENS
         return [(analysis + n * per_image, ANALYSIS_OUTPUT_TOKENS), (selection, LABEL_OUTPUT_TOKENS)]
@@ -149,6 +163,13 @@ def call_tokens(kind: str, k: int, image_size: int, detail: str) -> list[tuple[i
 
 
 def estimate_request_tokens(kind: str, k: int, image_size: int, detail: str) -> tuple[int, int]:
-    """Estimated (input, output) tokens of one query of ``kind`` with ``k`` images, all its calls together."""
+    """Estimated (input, output) tokens of one query of ``kind`` with ``k`` images, all its calls together.
+
+    Args:
+        kind: the query kind.
+        k: the run's K.
+        image_size: the frames' side in pixels.
+        detail: the image detail sent (``teacher.image_detail``).
+    """
     calls = call_tokens(kind, k, image_size, detail)
     return sum(i for i, _ in calls), sum(o for _, o in calls)

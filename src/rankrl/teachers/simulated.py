@@ -32,13 +32,13 @@ from __future__ import annotations
 
 import hashlib
 import time
+from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
 
 from rankrl.config import TeacherConfig
 from rankrl.errors import ConfigError
-from rankrl.methods import query_kind
 from rankrl.teachers.audit import PROGRESS_TOL
 from rankrl.teachers.base import Query, Teacher, TeacherResult
 
@@ -59,6 +59,11 @@ def rational_order(
     Values equal up to ``PROGRESS_TOL`` count as equal; frames equal on both keys
     share a tier and are listed in random order.  ``tiers`` is ``0..K-1`` when
     nothing ties.
+
+    Args:
+        progress: [K] the frames' progress.
+        rng: breaks ties in the listed order.
+        cue: [K] the prompt's tie-break cue, or None.
     """
     keys = [-np.round(np.asarray(progress, np.float64) / PROGRESS_TOL)]
     if cue is not None:
@@ -70,7 +75,13 @@ def rational_order(
 
 
 def plackett_luce_sample(progress: np.ndarray, beta: float, rng: np.random.Generator) -> np.ndarray:
-    """A ranking drawn from Plackett-Luce with scores ``beta * progress`` (Gumbel-max)."""
+    """A ranking drawn from Plackett-Luce with scores ``beta * progress`` (Gumbel-max).
+
+    Args:
+        progress: [K] the frames' progress.
+        beta: the inverse temperature.
+        rng: the draw's generator.
+    """
     return np.argsort(-(beta * progress + rng.gumbel(size=progress.shape[0])), kind="stable")
 
 
@@ -80,6 +91,12 @@ def corrupt(
     """``(ranking, tiers)`` of an answer that differs from the given one (see the module docstring).
 
     ``tiers`` None is a strict ranking; it needs at least two tiers.
+
+    Args:
+        ranking: the true ranking, best first.
+        corruption: ``swap`` (two neighbouring tiers trade places) or ``reverse``.
+        rng: picks the swapped tiers.
+        tiers: the ranking's tiers, or None for a strict ranking.
     """
     tiers = np.arange(len(ranking)) if tiers is None else np.asarray(tiers)
     groups = [ranking[tiers == t] for t in range(int(tiers[-1]) + 1)]
@@ -101,15 +118,25 @@ class SimulatedTeacher(Teacher):
         super().__init__()
         if corruption not in CORRUPTIONS:
             raise ConfigError("teacher.corruption", corruption, f"one of {list(CORRUPTIONS)}")
-        if config.beta is not None and config.beta < 0:
-            raise ConfigError("teacher.beta", config.beta, "None or a number >= 0")
-        if not 0.0 <= config.mistake_prob <= 1.0:
-            raise ConfigError("teacher.mistake_prob", config.mistake_prob, "a number in [0, 1]")
         self.config = config
         self.seed = int(seed)
         self.corruption = corruption
         self._requests_used = 0
         self._exhausted = False
+
+    @classmethod
+    def from_config(
+        cls, config: TeacherConfig, task: str, seed: int, cache_dir: Optional[Path] = None
+    ) -> "SimulatedTeacher":
+        """Ranks by the frames' progress: the task and a cache are not needed.
+
+        Args:
+            config: the run's ``teacher`` section.
+            task: not needed.
+            seed: the run's seed.
+            cache_dir: not needed.
+        """
+        return cls(config, seed)
 
     @property
     def budget_exhausted(self) -> bool:
@@ -122,7 +149,7 @@ class SimulatedTeacher(Teacher):
         start = time.perf_counter()
         if query.progress is None:
             raise ValueError(f"query {query.query_id}: the simulated teacher needs ground-truth progress")
-        calls = query_kind(query.kind).calls
+        calls = query.spec.calls
         cap = self.config.max_requests
         if self._exhausted or (cap is not None and self._requests_used + calls > cap):
             self._exhausted = True
@@ -139,7 +166,7 @@ class SimulatedTeacher(Teacher):
         if cfg.skip_threshold is not None and not np.any(p > cfg.skip_threshold):
             return TeacherResult(query.query_id, abstained=True, reason="skip")
         if cfg.equal_threshold is not None and np.min(np.diff(np.sort(p))) < cfg.equal_threshold:
-            if query.kind == "pair":
+            if query.spec.tie_label:
                 return TeacherResult(query.query_id, ranking=[0, 1], tie=True, reason="equal")
             return TeacherResult(query.query_id, abstained=True, reason="equal")
         tiers: Optional[np.ndarray] = None
@@ -152,7 +179,7 @@ class SimulatedTeacher(Teacher):
             elif cfg.ties == "abstain":
                 return TeacherResult(query.query_id, abstained=True, reason="tie")
             elif n_tiers == 1:  # nothing to tell apart
-                if query.kind == "pair":
+                if query.spec.tie_label:
                     return TeacherResult(query.query_id, ranking=[0, 1], tie=True, reason="equal")
                 return TeacherResult(query.query_id, abstained=True, reason="all-equal")
         else:

@@ -230,7 +230,7 @@ class VLMTeacher(Teacher):
         usage = _Usage()
         order = shown_order(query.jpegs, self.seed)
         try:
-            if query.kind == "rlvlmf":
+            if query.spec.analysis_first:
                 result = self._rlvlmf(query, order, usage)
             else:
                 result = self._rank(query, order, usage)

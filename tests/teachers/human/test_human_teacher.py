@@ -5,7 +5,8 @@ import json
 import pytest
 
 from human_helpers import Answering, PageClient, frame_query
-from rankrl.config import TrainConfig, validate
+from rankrl.config import TrainConfig
+from rankrl.validation import validate
 from rankrl.errors import ConfigError
 from rankrl.teachers import HumanTeacher, make_teacher
 

@@ -18,6 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional, Sequence
 
+from rankrl.methods import query_kind
+
 CHOICES = ("left", "right", "equal")
 
 
@@ -89,7 +91,7 @@ def _choice(query_id: str, kind: str, value: Any, shown_order: Sequence[int]) ->
         return Answer(query_id, [left, right], value)
     if value == "right":
         return Answer(query_id, [right, left], value)
-    if kind == "pair":
+    if query_kind(kind).tie_label:
         return Answer(query_id, [0, 1], value, tie=True, reason="equal")
     # RL-VLM-F's "-1": no preference, which the method does not store.
     return Answer(query_id, None, value, abstained=True, reason="no_preference")
@@ -111,7 +113,8 @@ def parse_answer(payload: Mapping[str, Any], kind: str, shown_order: Sequence[in
     """
     query_id = str(payload.get("query_id"))
     fields = [name for name in ("ranking", "choice", "skip") if name in payload]
-    expected = "ranking" if kind == "rank" else "choice"
+    listwise = query_kind(kind).listwise
+    expected = "ranking" if listwise else "choice"
     if len(fields) != 1:
         raise SubmissionError(
             400, f"query {query_id}: send exactly one of {expected!r} or 'skip', got {fields or 'neither'}"
@@ -123,6 +126,6 @@ def parse_answer(payload: Mapping[str, Any], kind: str, shown_order: Sequence[in
         return Answer(query_id, None, "skip", abstained=True, reason="skip")
     if field != expected:
         raise SubmissionError(400, f"query {query_id} is a {kind} query: send {expected!r} (or 'skip'), not {field!r}")
-    if kind == "rank":
+    if listwise:
         return _ranking(query_id, payload["ranking"], shown_order)
     return _choice(query_id, kind, payload["choice"], shown_order)

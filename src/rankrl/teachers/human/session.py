@@ -259,6 +259,8 @@ class LabelSession:
                     {
                         "query_id": asked.query_id,
                         "kind": asked.query.kind,
+                        "listwise": asked.query.spec.listwise,  # the page asks these facts, never the kind's name
+                        "analysis_first": asked.query.spec.analysis_first,
                         "k": asked.query.k,
                         "prompt": asked.prompt,
                         "entered": answer.entered if answer is not None else None,

@@ -156,7 +156,7 @@ class HumanTeacher(Teacher):
 
     def _asked(self, query: Query) -> AskedQuery:
         task = query.task or self.task
-        if query.kind == "rlvlmf":
+        if query.spec.analysis_first:
             prompt = list(self.prompts.analysis_parts(task))
         else:
             prompt = [self.prompts.rank_prompt(task)]

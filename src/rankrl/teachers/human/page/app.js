@@ -171,7 +171,7 @@ function renderQueryCard(query) {
   }
   const index = snapshot.queries.indexOf(query) + 1;
   const head = el("h2", {}, `Query ${index} of ${snapshot.queries.length} `, el("code", {}, query.query_id));
-  if (query.kind === "rank") card.replaceChildren(head, ...rankCard(query));
+  if (query.listwise) card.replaceChildren(head, ...rankCard(query));
   else card.replaceChildren(head, ...pairCard(query));
 }
 
@@ -203,7 +203,7 @@ function rankCard(query) {
 }
 
 function pairCard(query) {
-  const [before, between, after] = query.kind === "rlvlmf" ? query.prompt : [query.prompt[0], "", ""];
+  const [before, between, after] = query.analysis_first ? query.prompt : [query.prompt[0], "", ""];
   const tile = (frame, side) => el("div", { class: "tile fixed", "data-frame": String(frame) },
     el("img", { src: imageUrl(query.query_id, frame), alt: `frame ${frame} (${side})`, draggable: "false" }),
     el("span", { class: "badge" }, String(frame)),
@@ -212,7 +212,7 @@ function pairCard(query) {
   row.style.setProperty("--k", 2);
   if (between) row.append(el("div", { class: "between" }, between));
   row.append(tile(2, "right"));
-  const question = query.kind === "rlvlmf"
+  const question = query.analysis_first
     ? "Which image achieves the goal better, all things considered?"
     : "Which frame achieves the goal better?";
   const buttonsRow = el("div", { class: "buttons" },
@@ -221,7 +221,7 @@ function pairCard(query) {
     button("Right is better", "\u2192", () => choose("right"), true),
     button("Skip", "S", skip),
     undoButton());
-  if (query.kind === "pair") {
+  if (!query.analysis_first) {
     return [promptDetails(before), row, el("p", { class: "hint" }, question), buttonsRow];
   }
   return [
@@ -336,14 +336,14 @@ window.addEventListener("pointercancel", endDrag);
 
 function submitRanking() {
   const query = currentQuery();
-  if (!query || query.kind !== "rank") return;
+  if (!query || !query.listwise) return;
   const ranking = orderOf(query);
   post("api/answer", { query_id: query.query_id, ranking }, () => `${query.query_id}: ${ranking.join(" > ")}`);
 }
 
 function choose(choice) {
   const query = currentQuery();
-  if (!query || query.kind === "rank") return;
+  if (!query || query.listwise) return;
   post("api/answer", { query_id: query.query_id, choice }, () => `${query.query_id}: ${choice}`);
 }
 
@@ -375,7 +375,7 @@ document.addEventListener("keydown", (event) => {
   }
   if (query === null) return;
   if (key === "s" || key === "S") { skip(); event.preventDefault(); return; }
-  if (query.kind === "rank") {
+  if (query.listwise) {
     if (/^[1-9]$/.test(key) && Number(key) <= query.k) typeFrame(query, Number(key));
     else if (key === "Enter") submitRanking();
     else if (key === "Escape") resetOrder(query);

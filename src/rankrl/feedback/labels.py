@@ -15,20 +15,6 @@ from rankrl.methods import method_spec
 from rankrl.teachers.base import Query, TeacherResult
 
 
-def uses_teacher(method: str) -> bool:
-    return method_spec(method).uses_teacher
-
-
-def group_size(method: str, k: int) -> int:
-    """Frames per query: K for the listwise methods, 2 for the pairwise ones (0 for oracle)."""
-    return method_spec(method).frames(k)
-
-
-def calls_per_query(method: str) -> int:
-    """Teacher calls one query costs: RL-VLM-F spends an analysis call and a label call."""
-    return method_spec(method).calls_per_label
-
-
 def build_queries(
     method: str,
     uid_groups: np.ndarray,
@@ -43,6 +29,15 @@ def build_queries(
     ``progress`` and ``cues`` ([M, n] each, optional) are the frames' ground truth
     for the simulated teacher and the audit: task progress, and the prompt's
     tie-break cue (:func:`rankrl.envs.tasks.prompt_cue`).
+
+    Args:
+        method: the feedback method (its row gives the query kind).
+        uid_groups: [M, n] frame uids, one row per query.
+        jpegs: frame uids -> their JPEG bytes at the teacher's resolution.
+        progress: [M, n] ground-truth progress of the frames, or None.
+        task: the run's task.
+        iteration: the feedback iteration (part of each query id).
+        cues: [M, n] the prompt's tie-break cue per frame, or None.
     """
     kind = method_spec(method).query_kind
     queries = []
@@ -85,6 +80,15 @@ def store_labels(
     ``inputs(uids)`` returns what the reward model needs for those frames (JPEG
     bytes or states); the dataset keeps its own copy so that labels stay valid
     after the replay buffer overwrites the frames.
+
+    Args:
+        method: the feedback method (listwise methods store rankings, the others pairs).
+        queries: the queries asked.
+        results: the teacher's answers, one per query.
+        dataset: the preference dataset (``add_ranking`` / ``add_pair``).
+        inputs: frame uids -> what the reward model reads for them.
+        iteration: the feedback iteration the labels belong to.
+        teacher_name: recorded with each label.
     """
     stats = LabelStats()
     listwise = method_spec(method).listwise

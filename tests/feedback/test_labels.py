@@ -1,12 +1,10 @@
-"""Feedback methods: query kinds, call budgets, and how answers become labels."""
+"""How teacher answers become queries and labels, per feedback method."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
-from rankrl.errors import ConfigError
-from rankrl.feedback import build_queries, calls_per_query, group_size, store_labels, uses_teacher
+from rankrl.feedback import build_queries, store_labels
 from rankrl.teachers.base import TeacherResult
 
 
@@ -24,15 +22,6 @@ class RecordingDataset:
 
 def _queries(method, groups):
     return build_queries(method, np.asarray(groups), lambda uids: [b"j%d" % u for u in uids], None, "drawer-open-v3", 7)
-
-
-def test_group_sizes_and_budgets():
-    assert group_size("pl", 5) == 5 and group_size("bt-kwise", 3) == 3
-    assert group_size("bt-pairwise", 5) == 2 and group_size("rl-vlm-f", 5) == 2
-    assert [calls_per_query(m) for m in ("pl", "bt-kwise", "bt-pairwise", "rl-vlm-f", "oracle")] == [1, 1, 1, 2, 0]
-    assert not uses_teacher("oracle") and uses_teacher("pl")
-    with pytest.raises(ConfigError, match="loop.method"):
-        group_size("ranknet", 3)
 
 
 def test_build_queries_carries_uids_kinds_and_images():

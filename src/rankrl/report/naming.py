@@ -28,13 +28,24 @@ def task_sort_key(task: str) -> tuple[int, str]:
     return (TASK_ORDER.index(task) if task in TASK_ORDER else len(TASK_ORDER), task)
 
 
-def config_label(method: str, k: Optional[int], m: Optional[int], sampling: str, base_m: Optional[int]) -> str:
-    """``PL (K=4)``, ``BT-Pairwise``, ``Oracle``; M and sampling are shown only where they differ
-    from the report's base M (the most common one) and from uniform sampling: ``PL (K=3, M=1)``."""
+def config_label(
+    method: str, k: Optional[int] = None, m: Optional[int] = None, sampling: str = "uniform", base_m: Optional[int] = None
+) -> str:
+    """The display name of a configuration: ``PL (K=4)``, ``BT-Pairwise``, ``Oracle``, ``PL (K=3, M=1)``.
+
+    Reports and the study both name configurations with it.
+
+    Args:
+        method: the method (its title and axes come from its table row).
+        k: K, shown for the listwise methods.
+        m: M, shown where it differs from ``base_m``.
+        sampling: shown unless ``uniform``.
+        base_m: the report's most common M (None: show any M given).
+    """
     parts = []
     spec = method_spec(method)
     if spec.listwise and k is not None:
-        parts.append(f"K={k}")
+        parts.append(f"K={int(k)}")
     if spec.uses_teacher:
         if m is not None and m != base_m:
             parts.append(f"M={m}")

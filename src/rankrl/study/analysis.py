@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import t as student_t
 
-from rankrl.report.naming import METHOD_NAMES
+from rankrl.report.naming import config_label
 from rankrl.report.stats import Interval, mean_sem
 from rankrl.study.grid import PAIRWISE, StudyGrid
 
@@ -35,11 +35,6 @@ def seed_interval(values: Sequence[float] | np.ndarray, confidence: float = CONF
         return Interval(mean, float("nan"), float("nan"))
     half = float(student_t.ppf(0.5 + confidence / 2, x.size - 1)) * sem
     return Interval(mean, mean - half, mean + half)
-
-
-def config_label(method: str, k: int) -> str:
-    """``PL K=4``, ``BT-Kwise K=4``, ``BT-Pairwise``."""
-    return METHOD_NAMES[method] if method == PAIRWISE else f"{METHOD_NAMES[method]} K={int(k)}"
 
 
 def grid_rows(results: pd.DataFrame, grid: StudyGrid) -> pd.DataFrame:

@@ -21,8 +21,9 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, NullFormatter
 
+from rankrl.report.naming import config_label
 from rankrl.report.plots import colors_for
-from rankrl.study.analysis import config_label, curves, pl_minus_kwise, quality_by_budget
+from rankrl.study.analysis import curves, pl_minus_kwise, quality_by_budget
 from rankrl.study.grid import PAIRWISE
 from rankrl.study.metrics import METRIC_NAMES, METRIC_RANGES
 

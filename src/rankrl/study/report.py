@@ -13,12 +13,11 @@ from typing import Any, Optional
 
 import pandas as pd
 
-from rankrl.report.naming import task_title
+from rankrl.report.naming import config_label, task_title
 from rankrl.report.tables import markdown
 from rankrl.study.analysis import (
     BestConfig,
     best_configs,
-    config_label,
     first_k_ahead,
     gap_slope,
     pl_minus_kwise,

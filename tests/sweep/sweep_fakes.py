@@ -8,6 +8,7 @@ writes a finished ``summary.json``, as the real loop does.
 
 from __future__ import annotations
 
+import csv
 import json
 import sys
 import textwrap
@@ -73,3 +74,20 @@ def attempts(run_dir: Path) -> list[bool]:
 
 def summary(run_dir: Path) -> dict:
     return json.loads((run_dir / "summary.json").read_text())
+
+
+CI_TINY = Path(__file__).resolve().parents[2] / "sweeps" / "ci-tiny.yaml"
+"""The tiny CI sweep: two very short real runs on CartPole."""
+
+
+def finished_summary(run_dir: Path) -> dict:
+    """The run's summary.json, which must say it finished."""
+    data = json.loads((run_dir / "summary.json").read_text())
+    assert data["status"] == "finished"
+    return data
+
+
+def statuses(out: Path) -> dict[str, str]:
+    """run id -> status, from the sweep's sweep_status.csv."""
+    with (out / "sweep_status.csv").open() as f:
+        return {row["run_id"]: row["status"] for row in csv.DictReader(f)}

@@ -1,18 +1,64 @@
-"""Ray backend mechanics on a local Ray instance: retries resume from the run's checkpoint, failures
-are reported, finished runs are skipped.  The runner is injected (the real one is in test_sweep_real.py)."""
+"""The Ray backend: the tiny CI sweep with the real training loop on a Ray instance the sweep starts
+(first, before any other test here starts one), then its mechanics with injected runners on one
+small local instance: retries resume from the run's checkpoint, failures are reported, finished
+runs are skipped.  Every Ray test is in this file, so that test workers never start two at once."""
 
 from __future__ import annotations
 
 import io
+import sys
 
+import pandas as pd
 import pytest
 import ray
 from rich.console import Console
-from sweep_fakes import attempts, summary, tiny_sweep
+from sweep_fakes import CI_TINY, attempts, finished_summary, statuses, summary, tiny_sweep
 
+from rankrl.cli import main
 from rankrl.errors import ConfigError
-from rankrl.sweep import Resources, run_sweep
+from rankrl.sweep import Resources, load_sweep, run_sweep
 from rankrl.sweep.ray_backend import init_ray
+
+
+def crash_once_runner(cfg, run_dir, resume):
+    """The real training loop, made to crash at iteration 3 (after the checkpoint at 2) on a fresh start."""
+    from rankrl import loop
+
+    if resume:
+        return loop.train(cfg, run_dir, resume=True)
+    original = loop.Trainer.step_iteration
+
+    def step(self):
+        if self.iteration == 3:
+            raise RuntimeError("injected crash after the checkpoint")
+        return original(self)
+
+    loop.Trainer.step_iteration = step
+    try:
+        return loop.train(cfg, run_dir, resume=False)
+    finally:
+        loop.Trainer.step_iteration = original
+
+
+@pytest.mark.slow
+def test_tiny_sweep_on_local_ray_retry_resumes_the_real_run(tmp_path):
+    import ray
+    from ray import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    assert not ray.is_initialized()
+    spec = load_sweep(CI_TINY)
+    out = tmp_path / "ray"
+    outcomes = run_sweep(spec, out, backend="ray", runner=crash_once_runner, console=Console(file=io.StringIO()))
+    assert not ray.is_initialized()  # the local instance it started is shut down again
+    for outcome, run in zip(outcomes, spec.runs):
+        assert (outcome.status, outcome.attempts, outcome.resumed) == ("finished", 2, True), outcome
+        summary = finished_summary(out / run.run_id)
+        assert summary["iterations"] == 4 and summary["env_steps"] == 1000
+        eval_rows = pd.read_csv(out / run.run_id / "eval.csv")
+        assert list(eval_rows["iteration"]) == [1, 3]  # each evaluation once, across the crash
+    assert main(["sweep", str(CI_TINY), "--backend", "ray", "--out", str(out)]) == 0
+    assert set(statuses(out).values()) == {"skipped"}
 
 
 @pytest.fixture(scope="module")

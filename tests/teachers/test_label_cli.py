@@ -43,7 +43,7 @@ def test_label_with_the_simulated_teacher(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     all_equal = sum(r["reason"] == "all-equal" for r in rows)
     assert summary["queries"] == 5 and summary["answered_queries"] == 5 - all_equal and summary["teacher"] == "sim"
-    printed = capsys.readouterr().out
+    printed = capsys.readouterr().out.replace("\n", "")  # rich wraps a long path anywhere
     assert "Kendall tau" in printed and "labels.jsonl" in printed
 
 

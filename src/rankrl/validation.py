@@ -9,7 +9,8 @@ is checked once, whichever edge it came through.
 Most fields are judged by :func:`rankrl.config.check_fields`.  The fields whose choices are
 registries are checked here, because the registries sit in higher layers than ``config``:
 ``teacher.kind`` (:data:`rankrl.teachers.TEACHERS`) and ``loop.sampling``
-(:data:`rankrl.feedback.sampling.SAMPLINGS`).
+(:data:`rankrl.feedback.sampling.SAMPLINGS`); and the prompt and price files the teacher
+section names are read here, once.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import json
 from rankrl.config import TrainConfig, check_fields
 from rankrl.feedback.sampling import sampling
 from rankrl.teachers import check_teacher_kind
+from rankrl.teachers.pricing import load_prices
+from rankrl.teachers.prompts import load_prompts
 
 _FINGERPRINT = "_validated_as"
 """Attribute of a copy :func:`validate` returned: its content at that moment."""
@@ -41,7 +44,14 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     """
     new = copy.deepcopy(cfg)
     check_fields(new)
-    check_teacher_kind(new.teacher.kind)
+    t = new.teacher
+    check_teacher_kind(t.kind)
+    # The files a configuration names are read now, whatever the teacher, so that a bad one is
+    # reported at once rather than after the libraries and environments have loaded.
+    if t.prompts_file is not None:
+        load_prompts(t.prompts_file, new.env.task, t.task_description)
+    if t.prices_file is not None:
+        load_prices(t.prices_file)
     sampling(new.loop.sampling)
     setattr(new, _FINGERPRINT, _fingerprint(new))
     return new

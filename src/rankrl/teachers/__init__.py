@@ -49,10 +49,8 @@ def cache_dir_for(config: TeacherConfig, run_dir: Optional[Path]) -> Optional[Pa
 
 
 def make_teacher(config: TeacherConfig, task: str, seed: int, run_dir: Optional[Path] = None) -> Teacher:
-    """The teacher ``config.kind`` names.
-
-    A prompts or price file the configuration names is read here whatever the teacher,
-    so a bad one is reported before the run starts rather than ignored.
+    """The teacher ``config.kind`` names, for a validated ``config`` (:func:`rankrl.validation.validate`
+    has read the prompts and price files it names).
 
     Args:
         config: the teacher configuration.
@@ -64,16 +62,8 @@ def make_teacher(config: TeacherConfig, task: str, seed: int, run_dir: Optional[
         An instance of the class :data:`TEACHERS` names for ``config.kind``.
 
     Raises:
-        ConfigError: ``config.kind`` is not a teacher kind, a prompts or price file is
-            unreadable, or the teacher cannot start.
+        ConfigError: ``config.kind`` is not a teacher kind, or the teacher cannot start.
     """
-    from rankrl.teachers.pricing import load_prices
-    from rankrl.teachers.prompts import load_prompts
-
-    if config.prompts_file is not None:
-        load_prompts(config.prompts_file, task, config.task_description)
-    if config.prices_file is not None:
-        load_prices(config.prices_file)
     return teacher_class(config.kind).from_config(config, task, seed, cache_dir_for(config, run_dir))
 
 

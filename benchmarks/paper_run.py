@@ -123,7 +123,6 @@ from rankrl.checkpoint import checkpoints
 from rankrl.config import TrainConfig, apply_overrides
 from rankrl.envs.episodes import EpisodePlan
 from rankrl.loop import PHASES, Trainer
-from rankrl.reward import mode_for_method
 from rankrl.reward.nets import RewardCNN, images_to_tensor
 from rankrl.rl.entropy import StateEntropyReward, intrinsic_batch
 from rankrl.sweep.spec import load_sweep
@@ -372,7 +371,7 @@ def to_late_run(trainer: Trainer, tr: Transitions, timed: int) -> dict[str, floa
             trainer.feedback_round()
         took["label_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        trainer.reward_model.fit(trainer.dataset, mode=mode_for_method(trainer.method))
+        trainer.reward_model.fit(trainer.dataset, mode=trainer.spec.train_mode)
         trainer.reward_fitted = True
         took["first_fit_s"] = time.perf_counter() - t0
     trainer.iteration, trainer.env_step = start, stored

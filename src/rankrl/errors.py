@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import errno
 import json
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 STORAGE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO})
 """OS errors that mean the disk cannot take what is written: a fault outside rankrl, not a bug."""
@@ -34,6 +37,17 @@ class RunFault(RuntimeError):
     def with_hint(self, hint: str) -> "RunFault":
         """The same fault, its message followed by ``hint`` (e.g. how to resume)."""
         return type(self)(f"{self}; {hint}")
+
+
+def lookup(table: Mapping[str, T], name: str, field_name: str) -> T:
+    """``table[name]``; an unknown name raises :class:`ConfigError` on ``field_name`` listing the table's names.
+
+    Every registry (methods, query kinds, teachers, reward losses, samplings) is asked through this,
+    so its error always lists exactly what the table holds.
+    """
+    if name not in table:
+        raise ConfigError(field_name, name, f"one of {list(table)}")
+    return table[name]
 
 
 def parse_error_line(err: Exception) -> str:

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import t as student_t
 
-from rankrl.report.naming import METHOD_NAMES
+from rankrl.report.naming import config_label
 from rankrl.report.stats import Interval, mean_sem
 from rankrl.study.grid import PAIRWISE, StudyGrid
 
@@ -37,11 +37,6 @@ def seed_interval(values: Sequence[float] | np.ndarray, confidence: float = CONF
     return Interval(mean, mean - half, mean + half)
 
 
-def config_label(method: str, k: int) -> str:
-    """``PL K=4``, ``BT-Kwise K=4``, ``BT-Pairwise``."""
-    return METHOD_NAMES[method] if method == PAIRWISE else f"{METHOD_NAMES[method]} K={int(k)}"
-
-
 def grid_rows(results: pd.DataFrame, grid: StudyGrid) -> pd.DataFrame:
     """The rows of ``results`` that belong to ``grid`` (a study directory may hold cells of other grids)."""
     keys = pd.DataFrame(grid.cell_keys(), columns=["task", "input", "method", "k", "teacher", "seed", "queries"])
@@ -49,7 +44,13 @@ def grid_rows(results: pd.DataFrame, grid: StudyGrid) -> pd.DataFrame:
 
 
 def summarise(frame: pd.DataFrame, by: Sequence[str], value: str) -> pd.DataFrame:
-    """Average ``value`` within each (``by``, seed), then one interval per ``by`` group: columns by + mean, low, high, seeds."""
+    """Average ``value`` within each (``by``, seed), then one interval per ``by`` group: columns by + mean, low, high, seeds.
+
+    Args:
+        frame: result rows with a ``seed`` column.
+        by: the columns that define a group.
+        value: the column to average.
+    """
     per_seed = frame.groupby([*by, "seed"], dropna=False)[value].mean().reset_index()
     rows = []
     for key, group in per_seed.groupby(list(by), dropna=False, sort=False):
@@ -61,7 +62,13 @@ def summarise(frame: pd.DataFrame, by: Sequence[str], value: str) -> pd.DataFram
 
 
 def quality_by_budget(results: pd.DataFrame, metric: str, by: Sequence[str] = ("input",)) -> pd.DataFrame:
-    """``metric`` per configuration and frames budget (ladder cells only), pooled over what ``by`` leaves out."""
+    """``metric`` per configuration and frames budget (ladder cells only), pooled over what ``by`` leaves out.
+
+    Args:
+        results: the study's rows.
+        metric: the column to summarise.
+        by: further grouping columns.
+    """
     ladder = results[results["budget_frames"].notna()]
     out = summarise(ladder, [*by, "method", "k", "budget_frames"], metric)
     out["budget_frames"] = out["budget_frames"].astype(int)
@@ -69,7 +76,13 @@ def quality_by_budget(results: pd.DataFrame, metric: str, by: Sequence[str] = ("
 
 
 def curves(results: pd.DataFrame, metric: str, by: Sequence[str] = ("input",)) -> pd.DataFrame:
-    """``metric`` per configuration and query count (every cell), with that cell's frames and cost."""
+    """``metric`` per configuration and query count (every cell), with that cell's frames and cost.
+
+    Args:
+        results: the study's rows.
+        metric: the column to summarise.
+        by: further grouping columns.
+    """
     out = summarise(results, [*by, "method", "k", "queries"], metric)
     axes = results.groupby([*by, "method", "k", "queries"])[["frames_shown", "cost_usd"]].mean().reset_index()
     return out.merge(axes, on=[*by, "method", "k", "queries"])
@@ -84,6 +97,12 @@ def pl_minus_pairwise(results: pd.DataFrame, metric: str, at: str, by: Sequence[
     Each PL cell is paired with the BT-Pairwise cell of the same task, input,
     teacher and seed that has as many queries (``at="queries"``) or the same
     frames budget (``at="frames"``); differences are pooled as in :func:`summarise`.
+
+    Args:
+        results: the study's rows.
+        metric: the column compared.
+        at: pair cells with equal ``"queries"`` or equal ``"frames"``.
+        by: further grouping columns.
     """
     match = {"queries": "queries", "frames": "budget_frames"}[at]
     pl = results[results["method"] == "pl"]
@@ -113,6 +132,11 @@ def pl_minus_kwise(
     results: pd.DataFrame, metric: str, by: Sequence[str] = ("input", "teacher")
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """PL(K) − BT-Kwise(K) at the same K and budget (so on the same rankings).
+
+    Args:
+        results: the study's rows.
+        metric: the column compared.
+        by: further grouping columns.
 
     Returns:
         ``(summary, paired)``: the gap per ``by`` and K with its interval, and

@@ -1,4 +1,4 @@
-"""report.md of a study: the answers to the issue's three questions, computed from results.csv, then the tables.
+"""report.md of a study: its three questions (docs/study.md) answered from results.csv, then the tables.
 
 Every number and every verdict in the text comes from the rows; nothing is
 written in advance.  A verdict is "better" only when the 95 % interval over
@@ -13,12 +13,11 @@ from typing import Any, Optional
 
 import pandas as pd
 
-from rankrl.report.naming import task_title
+from rankrl.report.naming import config_label, task_title
 from rankrl.report.tables import markdown
 from rankrl.study.analysis import (
     BestConfig,
     best_configs,
-    config_label,
     first_k_ahead,
     gap_slope,
     pl_minus_kwise,
@@ -355,5 +354,15 @@ class StudyReport:
 
 def write_report(results: pd.DataFrame, grid: StudyGrid, settings: StudySettings, meta: dict[str, Any],
                  out: Path, command: str, metric: str = "kendall_tau") -> tuple[Path, dict[str, Path]]:
-    """Build the report of ``grid``'s rows of ``results`` into ``out`` (see :class:`StudyReport`)."""
+    """Build the report of ``grid``'s rows of ``results`` into ``out`` (see :class:`StudyReport`).
+
+    Args:
+        results: the study's rows (results.csv).
+        grid: the grid whose rows are reported.
+        settings: the study's settings.
+        meta: study.json's content.
+        out: the report directory.
+        command: the command that made the study, quoted in the report.
+        metric: the quality measure the text is about.
+    """
     return StudyReport(results, grid, settings, meta, command, metric=metric).build(out)

@@ -237,7 +237,7 @@ function renderQueryCard(query) {
   }
   const index = snapshot.queries.indexOf(query) + 1;
   const head = el("h2", {}, `Query ${index} of ${snapshot.queries.length} `, el("code", {}, query.query_id));
-  if (query.kind === "rank") card.replaceChildren(head, ...rankCard(query));
+  if (query.listwise) card.replaceChildren(head, ...rankCard(query));
   else card.replaceChildren(head, ...pairCard(query));
 }
 
@@ -276,7 +276,7 @@ function abstainButtons() {
 }
 
 function pairCard(query) {
-  const [before, between, after] = query.kind === "rlvlmf" ? query.prompt : [query.prompt[0], "", ""];
+  const [before, between, after] = query.analysis_first ? query.prompt : [query.prompt[0], "", ""];
   const tile = (frame, side) => {
     const node = el("div", { class: "tile fixed", "data-frame": String(frame) },
       el("img", { src: imageUrl(query.query_id, frame), alt: `frame ${frame} (${side})`, draggable: "false" }),
@@ -288,7 +288,7 @@ function pairCard(query) {
   const row = el("div", { class: "row", id: "frames" }, tile(1, "left"));
   if (between) row.append(el("div", { class: "between" }, between));
   row.append(tile(2, "right"));
-  const question = query.kind === "rlvlmf"
+  const question = query.analysis_first
     ? "Which image achieves the goal better, all things considered?"
     : "Which frame achieves the goal better?";
   const buttonsRow = el("div", { class: "buttons" },
@@ -297,7 +297,7 @@ function pairCard(query) {
     button("Right is better", "\u2192", () => choose("right"), true),
     ...abstainButtons(),
     undoButton());
-  if (query.kind === "pair") {
+  if (!query.analysis_first) {
     return [promptDetails(before), row, el("p", { class: "hint" }, question), buttonsRow];
   }
   return [
@@ -468,7 +468,7 @@ window.addEventListener("pointercancel", endDrag);
 
 function submitRanking() {
   const query = currentQuery();
-  if (!query || query.kind !== "rank") return;
+  if (!query || !query.listwise) return;
   if (!isOrdered(query)) {
     say(`Rank the frames first: press all ${query.k} frame numbers from best to worst, or drag them into `
       + "order. The order they start in is not a ranking.", "error");
@@ -485,7 +485,7 @@ function answer(query, fields, said) {
 
 function choose(choice) {
   const query = currentQuery();
-  if (!query || query.kind === "rank") return;
+  if (!query || query.listwise) return;
   answer(query, { choice }, choice);
 }
 
@@ -530,7 +530,7 @@ document.addEventListener("keydown", (event) => {
   if (query === null) return;
   if (key === "s" || key === "S") { skip(); event.preventDefault(); return; }
   if (key === "c" || key === "C") { cantTell(); event.preventDefault(); return; }
-  if (query.kind === "rank") {
+  if (query.listwise) {
     if (/^[1-9]$/.test(key) && Number(key) <= query.k) typeFrame(query, Number(key));
     else if (key === "Enter") submitRanking();
     else if (key === "Escape") resetOrder(query);

@@ -145,7 +145,7 @@ def test_sac_sees_rewards_divided_by_their_bound(tmp_path, method, scale):
         **{"loop.method": method, "loop.reward_scale": scale, "loop.total_steps": 200, "loop.warmup_iterations": 0}
     )
     trainer = Trainer(cfg, tmp_path)
-    seen, expected = [], []
+    seen = []
     column = "gt_reward" if method == "oracle" else "learned_reward"
     update = trainer.sac.update
 

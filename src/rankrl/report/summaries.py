@@ -67,7 +67,7 @@ def calls_table(runs: pd.DataFrame) -> pd.DataFrame:
     ``paper_stated``: the count the paper states for the configuration, where it states one.
     """
     rows = []
-    asked = runs[runs["method"] != "oracle"]
+    asked = runs[method_rows(runs, lambda spec: spec.uses_teacher)]
     for label in ordered_labels(asked):
         here = asked[asked["label"] == label]
         first = here.iloc[0]

@@ -537,15 +537,10 @@ def _fraction(name: str, value: Any, *, open_right: bool = True) -> None:
         raise ConfigError(name, value, f"a number in [0, 1{')' if open_right else ']'}")
 
 
-def check_fields(cfg: TrainConfig) -> None:
-    """Check every field this module can judge alone, normalising ``cfg`` in place (the task's full
-    name, tuples of floats); raise :class:`ConfigError` naming the first bad one.
-
-    Call :func:`rankrl.validation.validate` instead: it works on a copy and also checks the
-    fields whose choices are registries of a higher layer (``teacher.kind``, ``loop.sampling``).
-    """
-    _choice("preset", cfg.preset, tuple(PRESETS) + ("custom",))
-    e = cfg.env
+def check_env(e: EnvConfig) -> None:
+    """Check an environment's fields, normalising ``e`` in place (the task's full name, tuples of
+    floats); raise :class:`ConfigError` naming the first bad one.  :func:`check_fields` calls it;
+    tools that build an env without a whole run's config (``rankrl preview``) call it alone."""
     e.task = resolve_task(e.task)
     _at_least("env.image_size", e.image_size, 16)
     _choice("env.rotation", e.rotation, ROTATIONS)
@@ -571,6 +566,17 @@ def check_fields(cfg: TrainConfig) -> None:
         setattr(e, name, tuple(float(v) for v in value))
     if not isinstance(e.camera, str) or not e.camera:
         raise ConfigError("env.camera", e.camera, "'task' or a Meta-World camera name")
+
+
+def check_fields(cfg: TrainConfig) -> None:
+    """Check every field this module can judge alone, normalising ``cfg`` in place (the task's full
+    name, tuples of floats); raise :class:`ConfigError` naming the first bad one.
+
+    Call :func:`rankrl.validation.validate` instead: it works on a copy and also checks the
+    fields whose choices are registries of a higher layer (``teacher.kind``, ``loop.sampling``).
+    """
+    _choice("preset", cfg.preset, tuple(PRESETS) + ("custom",))
+    check_env(cfg.env)
 
     t = cfg.teacher
     if t.beta is not None:

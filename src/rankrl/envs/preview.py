@@ -30,7 +30,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from rankrl.config import EnvConfig
+from rankrl.config import EnvConfig, check_env
 from rankrl.task_names import PAPER_TASKS, resolve_task, short_name
 
 _BACKGROUND = (255, 255, 255)
@@ -259,6 +259,7 @@ def init_states_preview(
     from rankrl.envs import make_env
 
     cfg = dataclasses.replace(config if config is not None else EnvConfig(), task=resolve_task(task), init_states=mode)
+    check_env(cfg)
     env = make_env(cfg.task, seed, cfg)
     try:
         shots = reset_shots(env, resets, seed)

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 
+import pytest
 from human_helpers import PageClient
 from rankrl.cli import main
 
@@ -16,10 +17,25 @@ def rows(out):
     return [json.loads(line) for line in (out / "labels.jsonl").read_text().splitlines()]
 
 
+STARTED: list[subprocess.Popen] = []
+
+
+@pytest.fixture(autouse=True)
+def _no_label_process_outlives_its_test():
+    yield
+    while STARTED:  # a failed assertion must not leave a labelling server running
+        proc = STARTED.pop()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 def start_label(*args):
     env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONUNBUFFERED="1", COLUMNS="250")
     cmd = [sys.executable, "-m", "rankrl", "label", "--teacher", "human", *args]
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    STARTED.append(proc)
+    return proc
 
 
 def read_url(proc):

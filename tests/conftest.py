@@ -1,6 +1,7 @@
 """Shared test setup: headless MuJoCo rendering and small, deterministic torch."""
 
 import os
+import signal
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -15,6 +16,19 @@ import rankrl  # noqa: E402
 os.environ["PYTHONPATH"] = os.pathsep.join(
     p for p in (str(Path(rankrl.__file__).resolve().parents[1]), os.environ.get("PYTHONPATH")) if p
 )
+
+
+@pytest.fixture(autouse=True)
+def _ctrl_c_raises_keyboard_interrupt():
+    """Every test sees Python's own Ctrl-C handling, however the suite was started.
+
+    A suite started in the background by a non-interactive shell (``cmd &``, ``nohup``)
+    inherits SIGINT ignored, and Python keeps it ignored; the tests that press Ctrl-C in
+    this process or in a child then failed or passed by how the suite was launched.
+    """
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
 
 
 @pytest.fixture(autouse=True)

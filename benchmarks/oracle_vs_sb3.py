@@ -66,6 +66,7 @@ from rankrl.config import TrainConfig, apply_overrides, get_preset
 from rankrl.envs import make_env
 from rankrl.evaluation import evaluate, evaluation_env_config
 from rankrl.loop import EVAL_SEED_OFFSET, train
+from rankrl.methods import method_spec
 from rankrl.report.stats import mean_sem, paired_ttest
 from rankrl.runlog import read_eval
 
@@ -367,7 +368,7 @@ def main() -> None:
         if not (run / "config.json").is_file():
             raise SystemExit(f"--ours {run}: no config.json there (not a rankrl run directory)")
         cfg = TrainConfig.load(run / "config.json")
-        if cfg.loop.method != "oracle":
+        if method_spec(cfg.loop.method).learns_reward:
             raise SystemExit(f"--ours {run}: a {cfg.loop.method} run; the comparison needs an Oracle run")
         if not args.sb3_only and not (run / "summary.json").is_file():
             raise SystemExit(f"--ours {run}: not finished (no summary.json); --sb3-only trains SB3 meanwhile")

@@ -7,10 +7,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from rankrl.config import ConfigError, EnvConfig
+from rankrl.config import EnvConfig
+from rankrl.errors import ConfigError
 from rankrl.envs import make_env
 from rankrl.envs.render import robot_geom_ids
-from rankrl.envs.tasks import PAPER_TASKS, TASKS
+from rankrl.task_names import PAPER_TASKS, TASKS
 
 SMALL = 32
 
@@ -345,7 +346,8 @@ def test_the_hand_start_is_its_own_setting_in_every_start_mode():
 
 
 def test_configs_saved_before_hand_init_and_eval_starts_keep_their_meaning():
-    from rankrl.config import TrainConfig, validate
+    from rankrl.config import TrainConfig
+    from rankrl.validation import validate
 
     saved = TrainConfig(env=EnvConfig(init_states="fixed")).to_dict()
     del saved["env"]["hand_init"], saved["eval"]["starts"]
@@ -396,7 +398,8 @@ def test_mt1_starts_come_from_metaworlds_50_positions():
 
 
 def test_bad_initial_state_settings_are_rejected_with_the_choices():
-    from rankrl.config import validate, TrainConfig
+    from rankrl.config import TrainConfig
+    from rankrl.validation import validate
 
     with pytest.raises(ConfigError, match="env.init_states.*random.*mt1.*fixed"):
         validate(TrainConfig(env=EnvConfig(init_states="sometimes")))

@@ -11,7 +11,8 @@ import torch
 import torch.nn.functional as F
 
 from rankrl.buffer.replay import Batch
-from rankrl.config import ConfigError, SACConfig
+from rankrl.config import SACConfig
+from rankrl.errors import ConfigError
 from rankrl.rl.sac import SAC, soft_bellman_target, tanh_gaussian, td_loss
 from rankrl.rl.sac_machinery import load_optimizer_in_place, make_adam, optimizer_tensors
 
@@ -497,7 +498,8 @@ def test_the_clamped_log_std_starts_wide_and_both_squashes_keep_their_bounds():
     ],
 )
 def test_bad_log_std_settings_are_config_errors(field, value, match):
-    from rankrl.config import get_preset, validate
+    from rankrl.config import get_preset
+    from rankrl.validation import validate
 
     cfg = get_preset("quickstart")
     setattr(cfg.sac, field, value)
@@ -506,7 +508,8 @@ def test_bad_log_std_settings_are_config_errors(field, value, match):
 
 
 def test_bad_matmul_precision_is_a_config_error():
-    from rankrl.config import get_preset, validate
+    from rankrl.config import get_preset
+    from rankrl.validation import validate
 
     cfg = get_preset("quickstart")
     cfg.sac.matmul_precision = "low"

@@ -7,8 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from rankrl.config import ConfigError, get_preset
-from rankrl.sweep import config_key, estimate_run, load_sweep, parse_config_key, parse_sweep
+from rankrl.config import get_preset
+from rankrl.errors import ConfigError
+from rankrl.run_names import config_key, parse_config_key
+from rankrl.sweep import estimate_run, load_sweep, parse_sweep
 
 SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -59,6 +59,9 @@ from rankrl.rl.sac_machinery import (
     optimizer_tensors,
     to_cpu,
 )
+
+if TYPE_CHECKING:
+    from rankrl.buffer.replay import Batch
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 METRIC_NAMES = (
@@ -82,6 +85,11 @@ def tanh_gaussian(mean: Tensor, log_std: Tensor, noise: Tensor) -> tuple[Tensor,
 
     The tanh correction ``log(1 - tanh(u)^2)`` is written as
     ``2 * (log 2 - u - softplus(-2u))``, which is exact and stable for large |u|.
+
+    Args:
+        mean: [B, A] the Gaussian's mean before tanh.
+        log_std: [B, A] its log standard deviation.
+        noise: [B, A] standard normal draws.
     """
     u = mean + log_std.exp() * noise
     gauss = (-0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
@@ -101,13 +109,28 @@ def soft_bellman_target(
     """``clip(r + gamma * not_done * (next_q - alpha * next_logp), -clip, clip)``.
 
     ``not_done`` is ``1 - terminated``: a time-limit truncation still bootstraps.
+
+    Args:
+        reward: [B] rewards.
+        not_done: [B] 1 unless the transition ended in a terminal state.
+        next_q: [B] the smaller target critic's value of the next state and sampled action.
+        next_logp: [B] the log-probability of that action.
+        alpha: the entropy temperature.
+        gamma: the discount.
+        clip: the bound on the target (``sac.target_q_clip``).
     """
     target = reward + gamma * not_done * (next_q - alpha * next_logp)
     return target.clamp(-clip, clip)
 
 
 def td_loss(q: Tensor, target: Tensor, huber: bool) -> Tensor:
-    """Sum over critics of the mean Huber (delta 1) or squared (halved) TD error; ``q`` is ``[n_critics, B]``."""
+    """Sum over critics of the mean Huber (delta 1) or squared (halved) TD error; ``q`` is ``[n_critics, B]``.
+
+    Args:
+        q: [n_critics, B] the critics' values.
+        target: [B] the TD target.
+        huber: Huber (delta 1) rather than halved squared error.
+    """
     target = target.expand_as(q)
     if huber:
         per_item = F.huber_loss(q, target, reduction="none", delta=1.0)
@@ -411,7 +434,7 @@ class SAC:
         for target, source in zip(self.target_critic.parameters(), self.critic.parameters()):
             target.lerp_(source, weight)
 
-    def update(self, batch: Any) -> None:
+    def update(self, batch: Batch) -> None:
         """One gradient update: critics, actor, temperature, and the targets every ``target_update_every``.
 
         Nothing is read back to the host; call :meth:`metrics` to see the losses.  When the
@@ -429,7 +452,7 @@ class SAC:
         with matmul_precision(self.config.matmul_precision):
             self._update(batch)
 
-    def _update(self, batch: Any) -> None:
+    def _update(self, batch: Batch) -> None:
         b = batch.obs.shape[0]
         if batch.obs.shape != (b, self.obs_dim) or batch.action.shape != (b, self.act_dim):
             raise ValueError(

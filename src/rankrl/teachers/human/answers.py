@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional, Sequence
 
+from rankrl.methods import query_kind
+
 CHOICES = ("left", "right", "equal")
 ABSTENTIONS = {"skip": ("skip", "skip"), "cant_tell": ("can't tell", "cant_tell")}
 """Submission field -> (what the page shows as entered, the abstention's reason)."""
@@ -98,7 +100,7 @@ def _choice(query_id: str, kind: str, value: Any, shown_order: Sequence[int]) ->
         return Answer(query_id, [left, right], value)
     if value == "right":
         return Answer(query_id, [right, left], value)
-    if kind == "pair":
+    if query_kind(kind).tie_label:
         return Answer(query_id, [0, 1], value, tie=True, reason="equal")
     # RL-VLM-F's "-1": no preference, which the method does not store.
     return Answer(query_id, None, value, abstained=True, reason="no_preference")
@@ -120,7 +122,8 @@ def parse_answer(payload: Mapping[str, Any], kind: str, shown_order: Sequence[in
     """
     query_id = str(payload.get("query_id"))
     fields = [name for name in ("ranking", "choice", *ABSTENTIONS) if name in payload]
-    expected = "ranking" if kind == "rank" else "choice"
+    listwise = query_kind(kind).listwise
+    expected = "ranking" if listwise else "choice"
     if len(fields) != 1:
         raise SubmissionError(
             400, f"query {query_id}: send exactly one of {expected!r}, 'skip' or 'cant_tell', got {fields or 'none'}"
@@ -133,7 +136,7 @@ def parse_answer(payload: Mapping[str, Any], kind: str, shown_order: Sequence[in
         return Answer(query_id, None, entered, abstained=True, reason=reason)
     if field != expected:
         raise SubmissionError(400, f"query {query_id} is a {kind} query: send {expected!r} (or 'skip'), not {field!r}")
-    if kind == "rank":
+    if listwise:
         return _ranking(query_id, payload["ranking"], shown_order)
     return _choice(query_id, kind, payload["choice"], shown_order)
 

@@ -21,6 +21,7 @@ from rankrl.report.stats import (
     performance_profile,
     profile_curve,
 )
+from rankrl.report.tables import fmt_interval
 
 
 def test_mean_sem_matches_formula():
@@ -122,6 +123,15 @@ def test_performance_profile_by_hand():
     np.testing.assert_allclose(point, expected)
     assert np.all(low <= point + 1e-12) and np.all(point <= high + 1e-12)
     assert np.all((0 <= low) & (high <= 1))
+
+
+def test_one_run_per_task_has_no_interval():
+    # a stratified resample of one run per task is the data itself: no spread to report
+    alone = aggregate_with_ci([np.array([1.0]), np.array([0.4])], "mean", reps=200, seed=0)
+    assert alone.point == pytest.approx(0.7) and np.isnan(alone.low) and np.isnan(alone.high)
+    assert fmt_interval(alone.point, alone.low, alone.high) == "70.0"
+    two = aggregate_with_ci([np.array([1.0]), np.array([0.4, 0.6])], "mean", reps=200, seed=0)
+    assert two.low < two.high  # one task with two runs is enough to resample
 
 
 def test_bootstrap_interval_of_a_known_distribution():

@@ -25,6 +25,7 @@ stratified bootstrap confidence intervals, and performance profiles.
 
 from __future__ import annotations
 
+import math
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -211,7 +212,9 @@ def aggregate_with_ci(
         confidence: Coverage of the interval.
 
     Returns:
-        The statistic of the pooled runs and its interval.
+        The statistic of the pooled runs and its interval.  With one run per task a stratified
+        resample is always the data itself, so its zero-width interval would claim a certainty
+        the runs do not hold: the bounds are then NaN (shown as the bare value).
 
     Raises:
         KeyError: For an unknown ``statistic``.
@@ -223,6 +226,8 @@ def aggregate_with_ci(
         return np.atleast_1d(fn(np.concatenate(tasks), -1))
 
     point, interval = _stratified_bootstrap(scores_by_task, pooled, reps, seed, confidence)
+    if all(np.size(task) < 2 for task in scores_by_task):
+        return Interval(float(point[0]), math.nan, math.nan)
     return Interval(float(point[0]), float(interval[0, 0]), float(interval[1, 0]))
 
 

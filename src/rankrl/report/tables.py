@@ -29,9 +29,11 @@ def fmt_pct(mean: float, sem: float) -> str:
 
 
 def fmt_interval(point: float, low: float, high: float) -> str:
-    """``0.9, 0.8, 1.0 -> "90.0 [80.0, 100.0]"``; unknown is a dash."""
+    """``0.9, 0.8, 1.0 -> "90.0 [80.0, 100.0]"``; unknown is a dash, a value without an interval stands alone."""
     if np.isnan(point):
         return DASH
+    if np.isnan(low) or np.isnan(high):
+        return f"{100 * point:.1f}"
     return f"{100 * point:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
 
 

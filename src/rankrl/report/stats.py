@@ -225,9 +225,9 @@ def aggregate_with_ci(
     def pooled(*tasks: np.ndarray) -> np.ndarray:
         return np.atleast_1d(fn(np.concatenate(tasks), -1))
 
-    point, interval = _stratified_bootstrap(scores_by_task, pooled, reps, seed, confidence)
     if all(np.size(task) < 2 for task in scores_by_task):
-        return Interval(float(point[0]), math.nan, math.nan)
+        return Interval(float(pooled(*_as_tasks(scores_by_task))[0]), math.nan, math.nan)
+    point, interval = _stratified_bootstrap(scores_by_task, pooled, reps, seed, confidence)
     return Interval(float(point[0]), float(interval[0, 0]), float(interval[1, 0]))
 
 

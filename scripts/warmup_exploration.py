@@ -35,8 +35,9 @@ import numpy as np
 import torch
 
 from rankrl.checkpoint import latest_checkpoint, load_checkpoint
-from rankrl.config import HAND_INITS, TrainConfig, apply_overrides, get_preset
+from rankrl.config import HAND_INITS, TrainConfig, apply_overrides, check_env, get_preset
 from rankrl.envs import make_env
+from rankrl.errors import ConfigError
 from rankrl.rl.entropy import knn_neighbour
 
 METAWORLD_GROUPS = {
@@ -76,7 +77,7 @@ def episode_progress(progress: np.ndarray, steps: int) -> np.ndarray:
     return progress[:usable].reshape(-1, steps).max(axis=1)
 
 
-def from_run(run_dir: Path) -> tuple[str, np.ndarray, np.ndarray, int, int]:
+def from_run(run_dir: Path) -> tuple[str, np.ndarray, np.ndarray, int]:
     cfg = TrainConfig.load(run_dir / "config.json")
     ckpt = latest_checkpoint(run_dir)
     if ckpt is None:
@@ -87,39 +88,43 @@ def from_run(run_dir: Path) -> tuple[str, np.ndarray, np.ndarray, int, int]:
     if len(columns["next_obs"]) < n:
         raise SystemExit(f"{run_dir}: the checkpoint holds {len(columns['next_obs'])} states, warm-up has {n}")
     label = f"{run_dir} ({cfg.env.task}, {cfg.env.init_states} starts, the run's warm-up policy)"
-    return label, columns["next_obs"][:n].numpy(), columns["progress"][:n].numpy(), steps, cfg.loop.entropy_k
+    best = episode_progress(columns["progress"][:n].numpy(), steps)
+    return label, columns["next_obs"][:n].numpy(), best, cfg.loop.entropy_k
 
 
 def simulated(
     task: str, mode: str, episodes: int, seed: int, hand: str | None = None
-) -> tuple[str, np.ndarray, np.ndarray, int, int]:
+) -> tuple[str, np.ndarray, np.ndarray, int]:
     """Random-action episodes of ``task`` from ``mode`` starts, the hand per ``hand`` (default: the paper preset's)."""
     overrides = {"env.task": task, "env.init_states": mode}
     if hand is not None:
         overrides["env.hand_init"] = hand
     cfg = apply_overrides(get_preset("paper"), overrides)
-    env = make_env(task, seed, cfg.env)
+    check_env(cfg.env)
+    env = make_env(cfg.env.task, seed, cfg.env)
     rng = np.random.default_rng(seed)
-    states, progress = [], []
+    states, best = [], []
     try:
         for episode in range(episodes):
             env.reset(seed=seed * 100_000 + episode)
+            highest = 0.0
             for _ in range(cfg.env.max_episode_steps):
                 action = rng.uniform(env.action_space.low, env.action_space.high).astype(np.float32)
                 obs, _, terminated, truncated, info = env.step(action)
                 states.append(obs)
-                progress.append(info["progress"])
+                highest = max(highest, float(info["progress"]))
                 if terminated or truncated:
                     break
+            best.append(highest)
     finally:
         env.close()
     label = f"{task}, {mode} starts, {cfg.env.hand_init} hand, uniform random actions, {episodes} episodes"
-    return label, np.asarray(states), np.asarray(progress), cfg.env.max_episode_steps, cfg.loop.entropy_k
+    return label, np.asarray(states), np.asarray(best), cfg.loop.entropy_k
 
 
-def report(label: str, states: np.ndarray, progress: np.ndarray, steps: int, k: int) -> None:
+def report(label: str, states: np.ndarray, best: np.ndarray, k: int) -> None:
+    """Print where novelty lies in ``states`` and how many episodes (``best``: each one's highest progress) moved the object."""
     shares = novelty_shares(states, k)
-    best = episode_progress(progress, steps)
     print(f"\n{label}: {len(states):,} states, k = {k}")
     print("  share of the squared distance to the k-th neighbour:")
     for name, share in shares.items():
@@ -140,10 +145,14 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not args.runs and not args.simulate:
         p.error("give run directories or --simulate TASK")
-    for run in args.runs:
-        report(*from_run(run))
-    for mode in args.init_states if args.simulate else []:
-        report(*simulated(args.simulate, mode, args.episodes, args.seed, args.hand_init))
+    try:
+        for run in args.runs:
+            report(*from_run(run))
+        for mode in args.init_states if args.simulate else []:
+            report(*simulated(args.simulate, mode, args.episodes, args.seed, args.hand_init))
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -56,3 +56,23 @@ def test_it_refuses_a_run_without_a_checkpoint(tmp_path):
     tiny_config().save(run / "config.json")
     with pytest.raises(SystemExit, match="no complete checkpoint"):
         _load().main([str(run)])
+
+
+def test_episodes_that_end_early_are_each_counted(capsys):
+    """CartPole's random episodes fall over after a few dozen steps; each is still one episode."""
+    module = _load()
+    assert module.main(["--simulate", "cartpole", "--init-states", "random", "--episodes", "3"]) == 0
+    out = capsys.readouterr().out
+    n_states = int(re.search(r"uniform random actions, 3 episodes: ([\d,]+) states", out).group(1).replace(",", ""))
+    assert 3 <= n_states < 3 * 500  # every episode ended before the step limit
+    assert re.search(r"episodes that moved the object \(progress > 0.02\): \d of 3; highest progress", out)
+
+
+@pytest.mark.parametrize(("argv", "named"), [
+    (["--simulate", "cartpole", "--init-states", "fixed"], "env.init_states"),
+    (["--simulate", "drawr-open"], "env.task"),
+])
+def test_a_bad_setting_is_one_line_and_exit_status_2(argv, named, capsys):
+    assert _load().main([*argv, "--episodes", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: invalid value for {named}") and "\n" not in err

@@ -1,7 +1,7 @@
 """The whole paper run: a late-run iteration measured phase by phase against each phase's floor, projected to 100k steps.
 
-**What runs.**  The PL cell of ``sweeps/reproduce.yaml`` on Drawer Open, seed 0: the
-``paper`` preset with the simulated teacher, K = 4, M = 4, 64x64 frames for the
+**What runs.**  The PL cell of ``sweeps/varied.yaml`` on Drawer Open, seed 0: the
+``paper`` preset (varied starts) with the simulated teacher, K = 4, M = 4, 64x64 frames for the
 teacher and the reward CNN (``env.image_size = reward.image_size = 64``) and
 ``reward.logit_scale = 10``; then the Oracle cell of the same file.  The cells are
 read from the sweep file, so they are the published runs' configurations; the
@@ -133,7 +133,7 @@ if str(BENCH_DIR) not in sys.path:  # loaded by a test: last, so that no benchma
     sys.path.append(str(BENCH_DIR))
 from sac import _random_transitions, make_rankrl, matmul_rate, update_flops  # noqa: E402
 
-SWEEP = BENCH_DIR.parent / "sweeps" / "reproduce.yaml"
+SWEEP = BENCH_DIR.parent / "sweeps" / "varied.yaml"
 TASK = "drawer-open"
 ROWS = (*PHASES, "other")
 """The Trainer's phases, then the iteration's time outside them."""
@@ -283,7 +283,7 @@ def project(schedule: Schedule, costs: UnitCosts) -> dict[str, float]:
 
 
 def cell_config(method: str, overrides: dict[str, Any]) -> TrainConfig:
-    """The ``sweeps/reproduce.yaml`` cell of ``method`` on Drawer Open, seed 0, with ``overrides``."""
+    """The ``sweeps/varied.yaml`` cell of ``method`` on Drawer Open, seed 0, with ``overrides``."""
     task = resolve_task(TASK)
     run = next(r for r in load_sweep(SWEEP).runs if r.method == method and r.seed == 0 and resolve_task(r.task) == task)
     return apply_overrides(run.config, {"log.progress_bar": False, "log.tensorboard": False, **overrides})

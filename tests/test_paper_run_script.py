@@ -105,3 +105,18 @@ def test_report_prints_both_tables_beside_a_real_run(capsys):
     assert "one late-run iteration" in printed and "the real run's minutes" in printed and "2.00x" in printed
     assert out["projected_min"] == pytest.approx(sum(bench.project(SCHEDULE, COSTS).values()) / 60)
     assert out["projected_floor_min"] == pytest.approx((40 * 0.5 + 30 * 6.5) / 60)  # 30 updates (see above)
+
+
+def test_the_cells_are_the_paper_presets_protocol():
+    """The benchmark measures what a paper run is today: the preset's starts and evaluation, the sweep's PL cell."""
+    from rankrl.config import get_preset
+
+    preset = get_preset("paper")
+    pl, oracle = bench.cell_config("pl", {}), bench.cell_config("oracle", {})
+    for cfg in (pl, oracle):
+        assert (cfg.env.task, cfg.loop.seed, cfg.loop.total_steps) == ("drawer-open-v3", 0, 100_000)
+        assert (cfg.env.init_states, cfg.env.hand_init, cfg.eval.starts) == (
+            preset.env.init_states, preset.env.hand_init, preset.eval.starts)
+        assert cfg.env.image_size == cfg.reward.image_size == 64
+    assert (pl.loop.method, pl.loop.k, pl.loop.m, pl.reward.logit_scale) == ("pl", 4, 4, 10)
+    assert oracle.loop.method == "oracle"

@@ -51,6 +51,7 @@ import json
 import os
 import random
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -64,11 +65,13 @@ from scipy.stats import binomtest, fisher_exact
 
 from rankrl.config import TrainConfig, apply_overrides, get_preset
 from rankrl.envs import make_env
+from rankrl.errors import ConfigError
 from rankrl.evaluation import evaluate, evaluation_env_config
 from rankrl.loop import EVAL_SEED_OFFSET, train
 from rankrl.methods import method_spec
 from rankrl.report.stats import mean_sem, paired_ttest
 from rankrl.runlog import read_eval
+from rankrl.validation import validate
 
 
 def rankrl_curve(cfg: Any, out: Path) -> list[dict[str, float]]:
@@ -402,6 +405,7 @@ def main() -> None:
                 "log.video_every": 0, "log.tensorboard": False, "log.progress_bar": False,
             },
         )
+        validate(cfg)  # a bad --task or --init-states stops here, before an hour of training
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             ours = rankrl_curve(cfg, Path(tmp) / "run")
@@ -509,4 +513,8 @@ def seed_summary(curves: list[tuple[list[dict[str, float]], list[dict[str, float
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except ConfigError as e:  # a user's setting: one line, no traceback
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)

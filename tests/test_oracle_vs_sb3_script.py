@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -318,6 +320,19 @@ def test_bad_arguments_are_refused_with_the_reason(tmp_path, fake_sb3, monkeypat
     with pytest.raises(SystemExit, match="ran only 600"):
         run_main(monkeypatch, "--ours", str(write_run(tmp_path / "oracle")), "--steps", "900")
     assert fake_sb3.calls == 0
+
+
+@pytest.mark.parametrize(("argv", "named"), [
+    (["--task", "drawr-open"], "env.task"),
+    (["--task", "cartpole", "--init-states", "fixed"], "env.init_states"),
+])
+def test_a_bad_setting_is_one_line_before_any_training(argv, named):
+    """From the command line: exit status 2 and the field's name, not a traceback after rankrl's run."""
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "oracle_vs_sb3.py"
+    done = subprocess.run([sys.executable, str(script), *argv, "--steps", "1000"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert done.stderr.startswith(f"error: invalid value for {named}") and done.stderr.count("\n") == 1
 
 
 def test_sb3_really_trains_and_its_curve_is_cached(tmp_path, capsys):

@@ -251,3 +251,17 @@ def test_only_builds_just_the_runs_it_selects_so_their_own_settings_are_accepted
 def test_only_matching_nothing_names_some_run_ids():
     with pytest.raises(ConfigError, match=r"--only.*e\.g\. drawer-open/oracle/seed0"):
         load_sweep(SWEEPS / "mt1.yaml", only=["drawer/*"])
+
+
+def test_the_bfloat16_parity_runs_differ_from_their_float32_pairs_only_in_precision():
+    varied = {r.run_id: r.config.to_dict() for r in load_sweep(SWEEPS / "varied.yaml").runs}
+    parity = load_sweep(SWEEPS / "parity-bf16.yaml").runs
+    assert sorted(r.run_id for r in parity) == sorted(
+        f"drawer-open/{key}/seed{s}" for key in ("oracle", "pl-k4-m4") for s in (0, 1, 2))
+    for run in parity:
+        made, pair = run.config.to_dict(), varied[run.run_id]
+        assert (made["sac"].pop("matmul_precision"), pair["sac"].pop("matmul_precision")) == ("medium", "highest")
+        assert (made["reward"].pop("inference_precision"), pair["reward"].pop("inference_precision")) == (
+            "bfloat16", "float32")
+        made["log"].pop("out", None), pair["log"].pop("out", None)
+        assert made == pair, run.run_id

@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from rankrl.config import get_preset
 from rankrl.reward.nets import RewardCNN
 from script_loader import load_script
 
@@ -109,8 +110,6 @@ def test_report_prints_both_tables_beside_a_real_run(capsys):
 
 def test_the_cells_are_the_paper_presets_protocol():
     """The benchmark measures what a paper run is today: the preset's starts and evaluation, the sweep's PL cell."""
-    from rankrl.config import get_preset
-
     preset = get_preset("paper")
     pl, oracle = bench.cell_config("pl", {}), bench.cell_config("oracle", {})
     for cfg in (pl, oracle):

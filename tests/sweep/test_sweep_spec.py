@@ -263,5 +263,6 @@ def test_the_bfloat16_parity_runs_differ_from_their_float32_pairs_only_in_precis
         assert (made["sac"].pop("matmul_precision"), pair["sac"].pop("matmul_precision")) == ("medium", "highest")
         assert (made["reward"].pop("inference_precision"), pair["reward"].pop("inference_precision")) == (
             "bfloat16", "float32")
-        made["log"].pop("out", None), pair["log"].pop("out", None)
+        for config in (made, pair):
+            config["log"].pop("out", None)
         assert made == pair, run.run_id
